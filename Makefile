@@ -1,0 +1,82 @@
+# vidreward: `make demo` runs the whole pipeline on the embedded Meta-World demo data; `make test` runs the tests.
+# Every target names its outputs, so rerunning skips finished work.
+SHELL := /bin/bash
+PY := .venv/bin/python
+VR := .venv/bin/vidreward
+export HF_HUB_OFFLINE := 1
+export MUJOCO_GL ?= egl
+WORKERS ?= 2
+DATA ?= data
+RUN ?= runs/default
+DEMO_TASKS ?= reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
+HOLDOUT_TASKS ?= window-open-v3,faucet-close-v3
+EPISODES ?= 8
+TRAIN_FLAGS ?=
+APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: setup demo shards train eval rl test bench lint clean
+
+.venv/.deps-stamp: pyproject.toml
+	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
+		echo "installing Debian packages: $(APT_PACKAGES)"; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $(APT_PACKAGES); fi
+	@test -x .venv/bin/python || python3.11 -m venv .venv || python3 -m venv .venv
+	.venv/bin/pip install -q -U pip
+	.venv/bin/pip install -q -e '.[dev]'
+	@touch $@
+
+setup: .venv/.deps-stamp
+
+# --- data: Meta-World expert clips in the SSv2 layout, then 10 fps frame shards ---------------------
+$(DATA)/demos/labels/train.json: | setup
+	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 \
+		--camera-jitter 10 --size 128 --workers $(WORKERS) --output $(DATA)/demos
+
+# Held-out clips never trained on: unseen cameras (corner2, egocentric gripperPOV) and unseen tasks.
+$(DATA)/demos-eval/labels/validation.json: | setup
+	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes 2 --seed 1 --cameras corner,corner2,gripperPOV \
+		--val-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
+	$(VR) render-demos --tasks $(HOLDOUT_TASKS) --episodes 4 --seed 1 --cameras corner,corner3 \
+		--camera-jitter 10 --val-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
+
+$(DATA)/shards/manifest.parquet: $(DATA)/demos/labels/train.json
+	$(VR) shards --source ssv2 --input $(DATA)/demos --output $(DATA)/shards --size 64 --workers $(WORKERS)
+
+$(DATA)/shards-eval/manifest.parquet: $(DATA)/demos-eval/labels/validation.json
+	$(VR) shards --source ssv2 --input $(DATA)/demos-eval --output $(DATA)/shards-eval --size 64 --workers $(WORKERS)
+
+shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet
+
+# --- reward models -------------------------------------------------------------------------------
+$(RUN)/done: $(DATA)/shards/manifest.parquet
+	$(VR) train --shards $(DATA)/shards --output $(RUN) $(TRAIN_FLAGS) --resume
+	@touch $@
+
+train: $(RUN)/done
+
+# --- evaluation ----------------------------------------------------------------------------------
+$(RUN)/eval/metrics.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
+	$(VR) eval --run $(RUN) --shards $(DATA)/shards --extra-shards $(DATA)/shards-eval --output $(RUN)/eval
+
+eval: $(RUN)/eval/metrics.json
+
+demo: shards train eval
+	@echo "report:          $(RUN)/eval/report.md"
+	@echo "reward curves:   rerun $(RUN)/eval/reward_curves.rrd"
+
+rl: $(RUN)/done
+	$(VR) rl --task drawer-open-v3 --reward rank2reward --reward-run $(RUN) --expert-shards $(DATA)/shards \
+		--steps 3000 --output $(RUN)/rl/drawer-open-rank2reward --resume
+
+test: setup
+	.venv/bin/python -m pytest tests -x -q -p no:cacheprovider; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests selected"; exit 0; fi; exit $$rc
+
+bench: setup
+	$(PY) bench/bench_shards.py
+
+lint: setup
+	.venv/bin/ruff check vidreward tests bench
+
+clean:
+	rm -rf $(DATA) runs

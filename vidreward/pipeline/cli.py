@@ -1,0 +1,151 @@
+"""The ``vidreward`` command line: one sub-command per pipeline stage.
+
+Each sub-command parses flags into the stage's typed config dataclass (validated in ``__post_init__``),
+runs the stage, and turns expected failures (bad flags, missing or unwritable paths, unreadable inputs)
+into one line on stderr and exit status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from pathlib import Path
+
+SUBCOMMANDS: dict = {}
+
+
+class UserError(Exception):
+    """A mistake the user can fix; printed as one line."""
+
+
+def subcommand(name: str, help: str):
+    def register(fn):
+        SUBCOMMANDS[name] = (fn, help)
+        return fn
+
+    return register
+
+
+def _csv(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _check_writable(path: Path) -> None:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise UserError(f"output directory {path} is not writable: {err.strerror or err}") from None
+
+
+@subcommand("render-demos", "render Meta-World expert videos in the Something-Something-v2 layout")
+def _render_demos(p: argparse.ArgumentParser):
+    from vidreward.pipeline.render_demos import DEFAULT_TASKS
+
+    p.add_argument("--tasks", type=_csv, default=list(DEFAULT_TASKS), help="comma-separated Meta-World v3 tasks")
+    p.add_argument("--episodes", type=int, default=8, help="successful episodes per task")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--cameras", type=_csv, default=["corner", "corner3"], help="comma-separated camera names")
+    p.add_argument("--camera-jitter", type=float, default=0.0, help="max random camera perturbation (degrees)")
+    p.add_argument("--size", type=int, default=128, help="frame size in pixels (square)")
+    p.add_argument("--val-fraction", type=float, default=0.2, help="share of episodes in validation.json")
+    p.add_argument("--workers", type=int, default=1, help="parallel render processes")
+    p.add_argument("--lerobot", type=Path, default=None, help="also write a LeRobot v3.0 dataset here")
+    p.add_argument("--output", type=Path, required=True)
+
+    def run(a):
+        from vidreward.pipeline.render_demos import RenderConfig, run_render
+
+        cfg = RenderConfig(
+            output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
+            camera_jitter=a.camera_jitter, size=a.size, val_fraction=a.val_fraction, workers=a.workers,
+            lerobot=a.lerobot,
+        )  # fmt: skip
+        _check_writable(cfg.output)
+        records = run_render(cfg)
+        clips = sum(len(r["entries"]) for r in records)
+        print(f"render-demos: {len(records)} episodes, {clips} clips -> {cfg.output}")
+
+    return run
+
+
+@subcommand("shards", "decode clips into 10 fps JPEG frame shards (MCAP) with a parquet manifest")
+def _shards(p: argparse.ArgumentParser):
+    from vidreward.datasets.sources import SOURCES
+
+    p.add_argument("--source", required=True, choices=sorted(SOURCES), help="input layout")
+    p.add_argument("--input", type=Path, required=True, help="dataset root in that layout")
+    p.add_argument("--output", type=Path, required=True, help="shard directory to write")
+    p.add_argument("--fps", type=float, default=10.0, help="target frame rate")
+    p.add_argument("--size", type=int, default=128, help="short side after resizing")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--executor", choices=["local", "ray"], default="local")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local one)")
+    p.add_argument("--clips-per-shard", type=int, default=64)
+
+    def run(a):
+        from vidreward.pipeline.shards import ShardsConfig, run_shards
+
+        cfg = ShardsConfig(
+            source=a.source, input=a.input, output=a.output, fps=a.fps, size=a.size, workers=a.workers,
+            executor=a.executor, ray_address=a.ray_address, clips_per_shard=a.clips_per_shard,
+        )  # fmt: skip
+        if not cfg.input.is_dir():
+            raise UserError(f"input root not found or not a directory: {cfg.input}")
+        _check_writable(cfg.output)
+        summary = run_shards(cfg)
+        print(summary.line(cfg.output))
+
+    return run
+
+
+def _extra_subcommands() -> None:
+    """Later stages register themselves here (imported lazily to keep ``--help`` fast)."""
+    for module in ("vidreward.pipeline.train_cli", "vidreward.pipeline.eval_cli", "vidreward.pipeline.rl_cli"):
+        try:
+            __import__(module)
+        except ModuleNotFoundError as err:
+            if err.name != module:
+                raise
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict]:
+    _extra_subcommands()
+    parser = argparse.ArgumentParser(prog="vidreward", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", required=True)
+    runners = {}
+    for name, (fn, help_) in SUBCOMMANDS.items():
+        sp = sub.add_parser(name, help=help_, description=help_)
+        runners[name] = fn(sp)
+    return parser, runners
+
+
+def main(argv: list[str] | None = None) -> int:
+    # Headless rendering and offline hubs are process-wide settings, chosen at the entry point only.
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+    parser, runners = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from vidreward.datasets.sources import SourceError
+
+    try:
+        runners[args.command](args)
+    except (UserError, ValueError, SourceError, FileNotFoundError, FileExistsError, PermissionError) as err:
+        print(f"vidreward {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"vidreward {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

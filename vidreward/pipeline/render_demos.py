@@ -1,0 +1,246 @@
+"""``vidreward render-demos``: Meta-World expert videos written in the Something-Something-v2 layout.
+
+For each task and episode, Meta-World's scripted expert runs from a seeded random initial state; every
+control step (80 Hz) is rendered offscreen from each camera. Only successful episodes are kept, with a
+few steps after success. Output::
+
+    DIR/videos/<id>.webm                 VP9, 80 fps, one per camera per episode
+    DIR/labels/{train,validation}.json   [{"id", "label", "template", "placeholders",
+                                           "task", "camera", "seed", "episode", "jitter"}]
+    DIR/.episodes/<task>-e<k>.json       per-episode record, so an interrupted run resumes
+
+``--lerobot DIR2`` also writes the episodes as a LeRobot v3.0 dataset (state, action, reward, success,
+one video key per camera).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import zlib
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+
+import av
+import numpy as np
+from tqdm import tqdm
+
+from vidreward.datasets.metaworld_render import CAMERAS, CONTROL_HZ, FrameRenderer, Jitter, expert_policy, make_env
+from vidreward.datasets.shards import write_atomic
+from vidreward.pipeline.executors import ordered_map
+
+log = logging.getLogger(__name__)
+
+DEFAULT_TASKS = (
+    "reach-v3", "push-v3", "drawer-open-v3", "drawer-close-v3", "door-open-v3", "button-press-v3",
+    "button-press-topdown-v3",
+)  # fmt: skip
+
+# SSv2-style labels: template with [something] placeholders, filled in as the label.
+TASK_TEXT = {
+    "reach-v3": ("Moving [something] to [something]", ["gripper", "a target"]),
+    "push-v3": ("Pushing [something] to [something]", ["a puck", "a target"]),
+    "drawer-open-v3": ("Opening [something]", ["a drawer"]),
+    "drawer-close-v3": ("Closing [something]", ["a drawer"]),
+    "door-open-v3": ("Opening [something]", ["a door"]),
+    "door-close-v3": ("Closing [something]", ["a door"]),
+    "button-press-v3": ("Pushing [something]", ["a button"]),
+    "button-press-topdown-v3": ("Pushing [something] from above", ["a button"]),
+    "window-open-v3": ("Sliding [something] open", ["a window"]),
+    "window-close-v3": ("Sliding [something] closed", ["a window"]),
+    "faucet-open-v3": ("Turning [something] on", ["a faucet"]),
+    "faucet-close-v3": ("Turning [something] off", ["a faucet"]),
+}
+
+
+def task_text(task: str) -> tuple[str, str, list[str]]:
+    """(label, template, placeholders) for ``task``, SSv2 style."""
+    template, ph = TASK_TEXT.get(task, ("Doing [something]", [task.removesuffix("-v3").replace("-", " ")]))
+    label = template
+    for p in ph:
+        label = label.replace("[something]", p, 1)
+    return label, template, ph
+
+
+@dataclass
+class RenderConfig:
+    output: Path  # SSv2-layout directory to write
+    tasks: list[str] = field(default_factory=lambda: list(DEFAULT_TASKS))  # Meta-World v3 task names
+    episodes: int = 8  # successful episodes per task
+    seed: int = 0  # base seed; each episode's seed derives from (seed, task, episode)
+    cameras: list[str] = field(default_factory=lambda: ["corner", "corner3"])  # one clip per camera
+    camera_jitter: float = 0.0  # max random camera perturbation in degrees (see Jitter.sample)
+    size: int = 128  # rendered frame size (square)
+    val_fraction: float = 0.2  # share of episodes per task listed in validation.json
+    tail_steps: int = 8  # steps kept after the first success
+    max_steps: int = 500  # give up an episode after this many steps
+    workers: int = 1
+    lerobot: Path | None = None  # also write a LeRobot v3.0 dataset here
+
+    def __post_init__(self) -> None:
+        self.output = Path(self.output)
+        bad = [c for c in self.cameras if c not in CAMERAS]
+        if bad:
+            raise ValueError(f"unknown camera(s) {', '.join(bad)}; choose from {', '.join(CAMERAS)}")
+        from metaworld.policies import ENV_POLICY_MAP
+
+        bad = [t for t in self.tasks if t not in ENV_POLICY_MAP]
+        if bad:
+            raise ValueError(f"unknown Meta-World task(s) or no expert policy: {', '.join(bad)}")
+        if self.episodes < 1:
+            raise ValueError("--episodes must be at least 1")
+        if not 0.0 <= self.val_fraction <= 1.0:
+            raise ValueError("--val-fraction must be in [0, 1]")
+        if self.size < 16:
+            raise ValueError("--size must be at least 16")
+        if self.lerobot is not None:
+            self.lerobot = Path(self.lerobot)
+
+
+def episode_seed(seed: int, task: str, episode: int, attempt: int) -> int:
+    return (seed * 1_000_003 + zlib.crc32(task.encode()) + 7919 * episode + 104_729 * attempt) % (2**31)
+
+
+def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
+    """VP9 in WebM (the SSv2 release format), written to a temp name and renamed when complete."""
+    tmp = path.with_name(path.stem + ".tmp.webm")
+    with av.open(str(tmp), "w") as container:
+        stream = container.add_stream("libvpx-vp9", rate=int(round(fps)))
+        stream.width, stream.height = frames[0].shape[1], frames[0].shape[0]
+        stream.pix_fmt = "yuv420p"
+        stream.options = {"crf": "28", "b:v": "0", "deadline": "realtime", "cpu-used": "8", "row-mt": "1"}
+        for img in frames:
+            for packet in stream.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    tmp.replace(path)
+
+
+def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
+    """Worker task: run the expert for one (task, episode), write one webm per camera."""
+    task, episode = job
+    record_path = cfg.output / ".episodes" / f"{task}-e{episode:04d}.json"
+    if record_path.exists():
+        return json.loads(record_path.read_text())
+    policy = expert_policy(task)
+    for attempt in range(5):
+        seed = episode_seed(cfg.seed, task, episode, attempt)
+        env = make_env(task, seed, max_episode_steps=cfg.max_steps + cfg.tail_steps + 1)
+        renderer = FrameRenderer(env, cfg.size, cfg.size)
+        try:
+            for cam in cfg.cameras:
+                renderer.set_jitter(cam, Jitter.sample(cfg.camera_jitter, seed, cam))
+            obs, _ = env.reset(seed=seed)
+            frames = {c: [renderer.render(c)] for c in cfg.cameras}
+            states, actions, rewards, successes = [obs.copy()], [], [], []
+            success_at = None
+            for t in range(cfg.max_steps + cfg.tail_steps):
+                action = np.clip(policy.get_action(obs), -1.0, 1.0)
+                obs, reward, terminated, truncated, info = env.step(action)
+                for c in cfg.cameras:
+                    frames[c].append(renderer.render(c))
+                states.append(obs.copy())
+                actions.append(action.astype(np.float32))
+                rewards.append(float(reward))
+                successes.append(bool(info["success"]))
+                if success_at is None and info["success"]:
+                    success_at = t
+                if success_at is not None and t >= success_at + cfg.tail_steps:
+                    break
+                if truncated and success_at is None:
+                    break
+        finally:
+            renderer.close()
+            env.close()
+        if success_at is not None:
+            break
+    else:
+        raise RuntimeError(f"expert failed 5 attempts on {task} episode {episode}")
+    label, template, placeholders = task_text(task)
+    entries = []
+    for c in cfg.cameras:
+        vid = f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}-{c}"
+        (cfg.output / "videos").mkdir(parents=True, exist_ok=True)
+        write_webm(cfg.output / "videos" / f"{vid}.webm", frames[c], CONTROL_HZ)
+        entries.append({
+            "id": vid, "label": label, "template": template, "placeholders": placeholders,
+            "task": task, "camera": c, "seed": seed, "episode": episode, "jitter": cfg.camera_jitter,
+        })  # fmt: skip
+    record = {"task": task, "episode": episode, "seed": seed, "steps": len(actions), "success_at": success_at,
+              "entries": entries}  # fmt: skip
+    record_path.parent.mkdir(parents=True, exist_ok=True)
+    if cfg.lerobot is not None:
+        npz = record_path.with_suffix(".npz")
+        np.savez_compressed(
+            npz, states=np.asarray(states, np.float32), actions=np.asarray(actions, np.float32),
+            rewards=np.asarray(rewards, np.float32), successes=np.asarray(successes),
+            **{f"frames_{c}": np.asarray(frames[c]) for c in cfg.cameras},
+        )  # fmt: skip
+        record["arrays"] = npz.name
+    write_atomic(record_path, json.dumps(record).encode())
+    return record
+
+
+def write_lerobot(records: list[dict], cfg: RenderConfig) -> None:
+    """Write the rendered episodes as a LeRobot v3.0 dataset at ``cfg.lerobot``."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    if cfg.lerobot.exists():
+        raise FileExistsError(f"--lerobot {cfg.lerobot} already exists; remove it to write it again")
+    state_dim = None
+    features: dict = {}
+    ds = None
+    for rec in tqdm(records, desc="lerobot", unit="episode"):
+        arr = np.load(cfg.output / ".episodes" / rec["arrays"])
+        if ds is None:
+            state_dim = arr["states"].shape[1]
+            features = {
+                "observation.state": {"dtype": "float32", "shape": (state_dim,), "names": None},
+                "action": {"dtype": "float32", "shape": (arr["actions"].shape[1],), "names": None},
+                "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+                "next.success": {"dtype": "bool", "shape": (1,), "names": None},
+            }
+            for c in cfg.cameras:
+                features[f"observation.images.{c}"] = {
+                    "dtype": "video", "shape": (cfg.size, cfg.size, 3), "names": ["height", "width", "channels"],
+                }  # fmt: skip
+            ds = LeRobotDataset.create(
+                "vidreward/metaworld-demos", fps=int(CONTROL_HZ), features=features, root=cfg.lerobot,
+                robot_type="sawyer", use_videos=True,
+            )  # fmt: skip
+        label = task_text(rec["task"])[0]
+        for t in range(len(arr["actions"])):
+            frame = {
+                "observation.state": arr["states"][t],
+                "action": arr["actions"][t],
+                "next.reward": arr["rewards"][t : t + 1],
+                "next.success": arr["successes"][t : t + 1],
+                "task": label,
+            }
+            for c in cfg.cameras:
+                frame[f"observation.images.{c}"] = arr[f"frames_{c}"][t]
+            ds.add_frame(frame)
+        ds.save_episode()
+    if ds is not None:
+        ds.finalize()
+
+
+def run_render(cfg: RenderConfig) -> list[dict]:
+    (cfg.output / "labels").mkdir(parents=True, exist_ok=True)
+    jobs = [(task, ep) for task in cfg.tasks for ep in range(cfg.episodes)]
+    fn = partial(render_episode, cfg=cfg)
+    records = []
+    for rec in tqdm(ordered_map(fn, jobs, "local", cfg.workers), total=len(jobs), desc="render", unit="episode"):
+        records.append(rec)
+    n_val = int(round(cfg.val_fraction * cfg.episodes))
+    splits: dict[str, list] = {"train": [], "validation": []}
+    for rec in records:
+        split = "validation" if rec["episode"] >= cfg.episodes - n_val else "train"
+        splits[split].extend(rec["entries"])
+    for split, entries in splits.items():
+        write_atomic(cfg.output / "labels" / f"{split}.json", json.dumps(entries, indent=1).encode())
+    if cfg.lerobot is not None:
+        write_lerobot(records, cfg)
+    return records
