@@ -46,7 +46,7 @@ def write_video(
             s.codec_context.time_base = Fraction(1, 1000)
         n = len(frames) if frames is not None else (len(pts_sec) if pts_sec is not None else n_frames)
         for i in range(n):
-            img = frames[i] if frames is not None else np.full((h, w, 3), GRAY_STEP * i, np.uint8)
+            img = frames[i] if frames is not None else np.full((h, w, 3), (GRAY_STEP * i) % 256, np.uint8)
             vf = av.VideoFrame.from_ndarray(img, format="rgb24")
             if pts_sec is not None:
                 vf.pts = int(round(pts_sec[i] * 1000))

@@ -124,6 +124,9 @@ def write_manifest(root: Path, rows: list[dict]) -> pd.DataFrame:
     df = pd.DataFrame(rows)
     if df.empty:
         df = pd.DataFrame(columns=MANIFEST_COLUMNS)
+    for col in MANIFEST_COLUMNS:
+        if col not in df.columns:
+            df[col] = None
     extra = sorted(c for c in df.columns if c not in MANIFEST_COLUMNS)
     df = df[MANIFEST_COLUMNS + extra].sort_values("clip_id", kind="stable").reset_index(drop=True)
     tmp = root / "manifest.parquet.tmp"

@@ -9,6 +9,7 @@ a ``SourceError`` (one clear line, non-zero exit).
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import zlib
 from collections.abc import Callable, Iterator
@@ -195,4 +196,6 @@ def iter_clips(source: str, root: str | Path) -> Iterator[ClipSpec]:
     root = Path(root)
     if not root.is_dir():
         raise SourceError(f"input root not found or not a directory: {root}")
-    return SOURCES[source](root)
+    clips = SOURCES[source](root)
+    first = next(clips, None)  # surface a SourceError (bad layout) now, not mid-run
+    return itertools.chain([] if first is None else [first], clips)

@@ -50,11 +50,12 @@ def _ray_map(fn, items, workers: int, address: str | None) -> Iterator[Any]:
             ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
         started = True
     try:
-        remote = ray.remote(num_cpus=1)(fn)
+        remote = ray.remote(num_cpus=1)(_apply)
+        fn_ref = ray.put(fn)
         window = 2 * max(1, workers if not address else int(ray.cluster_resources().get("CPU", workers)))
         pending: deque = deque()
         for item in items:
-            pending.append(remote.remote(item))
+            pending.append(remote.remote(fn_ref, item))
             if len(pending) >= window:
                 yield ray.get(pending.popleft())
         while pending:
@@ -62,3 +63,7 @@ def _ray_map(fn, items, workers: int, address: str | None) -> Iterator[Any]:
     finally:
         if started:
             ray.shutdown()
+
+
+def _apply(fn: Callable[[Any], Any], item: Any) -> Any:
+    return fn(item)

@@ -120,8 +120,10 @@ def run_shards(cfg: ShardsConfig) -> ShardsSummary:
     seen: set[str] = set()
     new_rejects: list[dict] = []
 
+    specs = iter_clips(cfg.source, cfg.input)
+
     def todo():
-        for spec in iter_clips(cfg.source, cfg.input):
+        for spec in specs:
             if spec.clip_id in seen:
                 if spec.clip_id not in done:
                     new_rejects.append({"clip_id": spec.clip_id + "#dup", "source_path": spec.source_path,

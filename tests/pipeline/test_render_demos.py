@@ -1,0 +1,56 @@
+import json
+
+import numpy as np
+
+from vidreward.datasets import FrameShards
+from vidreward.datasets.metaworld_render import Jitter, jitter_pose
+from vidreward.pipeline.render_demos import RenderConfig, run_render
+from vidreward.pipeline.shards import ShardsConfig, run_shards
+
+
+def test_render_demos_ssv2_layout_and_lerobot(tmp_path):
+    out, lr = tmp_path / "demos", tmp_path / "lerobot"
+    cfg = RenderConfig(output=out, tasks=["reach-v3"], episodes=2, cameras=["corner", "gripperPOV"],
+                       camera_jitter=10, size=32, val_fraction=0.5, lerobot=lr)  # fmt: skip
+    records = run_render(cfg)
+    assert all(r["success_at"] is not None for r in records)
+    train = json.loads((out / "labels" / "train.json").read_text())
+    val = json.loads((out / "labels" / "validation.json").read_text())
+    assert len(train) == 2 and len(val) == 2
+    assert {e["camera"] for e in train} == {"corner", "gripperPOV"}
+    assert {"id", "label", "template", "placeholders", "task", "camera", "seed"} <= set(train[0])
+    for e in train + val:
+        assert (out / "videos" / f"{e['id']}.webm").stat().st_size > 0
+    # The real SSv2 path reads it back at 10 fps; clips are at 80 Hz, so ~steps/8 frames.
+    run_shards(ShardsConfig(source="ssv2", input=out, output=tmp_path / "s", size=32))
+    shards = FrameShards(tmp_path / "s")
+    assert len(shards) == 4 and (shards.clips["source_fps"] == 80).all()
+    row = shards.clips.iloc[0]
+    rec = next(r for r in records if r["episode"] == row["episode"])
+    assert abs(row["num_frames"] - (rec["steps"] + 1) / 8) <= 1
+    assert row["task"] == "reach-v3"
+    # Same episodes as a LeRobot dataset, sharded through the lerobot adapter.
+    run_shards(ShardsConfig(source="lerobot", input=lr, output=tmp_path / "l", size=32))
+    lshards = FrameShards(tmp_path / "l")
+    assert len(lshards) == 4 and set(lshards.clips["camera"]) == {"corner", "gripperPOV"}
+    # Rerunning skips rendered episodes and gives the same label files.
+    again = RenderConfig(output=out, tasks=["reach-v3"], episodes=2, cameras=["corner", "gripperPOV"],
+                         camera_jitter=10, size=32, val_fraction=0.5)  # fmt: skip
+    run_render(again)
+    assert json.loads((out / "labels" / "train.json").read_text()) == train
+
+
+def test_jitter_preserves_look_at_and_distance():
+    pos = np.array([1.0, -0.5, 0.8])
+    fwd = -pos / np.linalg.norm(pos)  # looks at the origin
+    z = -fwd
+    x = np.cross([0, 0, 1.0], z)
+    x /= np.linalg.norm(x)
+    mat = np.stack([x, np.cross(z, x), z], axis=1)
+    new_pos, new_mat = jitter_pose(pos, mat, Jitter(azimuth=20, elevation=5), world_fixed=True)
+    d = np.linalg.norm(pos)
+    np.testing.assert_allclose(np.linalg.norm(new_pos), d, rtol=1e-6)  # same distance to look-at point
+    np.testing.assert_allclose(new_pos + d * (-new_mat[:, 2]), 0, atol=1e-6)  # still looks at it
+    assert not np.allclose(new_pos, pos)
+    np.testing.assert_allclose(new_mat.T @ new_mat, np.eye(3), atol=1e-9)
+    assert Jitter.sample(10, 1, "corner") == Jitter.sample(10, 1, "corner") != Jitter.sample(10, 2, "corner")
