@@ -67,3 +67,35 @@ def rotate_metadata(src: Path, dst: Path, degrees: int) -> Path:
     return dst
 
 
+
+
+def write_frame_shards(root: Path, clips: dict, labels: dict | None = None, splits: dict | None = None,
+                       fps: float = 10.0) -> Path:
+    """Write ``clips`` ({clip_id: (T, H, W, 3) uint8}) as a shard directory, as ``vidreward shards`` would."""
+    from vidreward.datasets.shards import ShardWriter, encode_jpeg, write_manifest, write_rejects
+
+    (root / "shards").mkdir(parents=True, exist_ok=True)
+    rows = []
+    with ShardWriter(root / "shards" / "shard-00000.mcap") as w:
+        for cid, frames in clips.items():
+            w.add_clip(cid, [encode_jpeg(f, 95) for f in frames], np.arange(len(frames)) / fps)
+            label = (labels or {}).get(cid, "task")
+            rows.append({"clip_id": cid, "source": "test", "split": (splits or {}).get(cid, "train"), "label": label,
+                         "task": label, "num_frames": len(frames), "fps": fps, "height": frames.shape[1],
+                         "width": frames.shape[2], "duration_s": len(frames) / fps, "shard": "shard-00000.mcap",
+                         "source_path": "", "start_sec": 0.0, "end_sec": None})  # fmt: skip
+    write_manifest(root, rows)
+    write_rejects(root, [])
+    return root
+
+
+def brightness_clips(n_clips: int = 8, n_frames: int = 12, size: int = 16, seed: int = 0) -> dict:
+    """Clips whose brightness rises with time (and a per-clip colour), so order is learnable."""
+    rng = np.random.default_rng(seed)
+    clips = {}
+    for c in range(n_clips):
+        tint = rng.uniform(0.6, 1.0, 3)
+        noise = rng.normal(0, 4, (n_frames, size, size, 3))
+        ramp = np.linspace(30, 220, n_frames)[:, None, None, None] * tint
+        clips[f"clip{c:02d}"] = np.clip(ramp + noise, 0, 255).astype(np.uint8)
+    return clips

@@ -18,8 +18,13 @@ CONTROL_HZ = 80.0  # Meta-World: timestep 0.0025 s x frame_skip 5
 
 def make_env(task: str, seed: int, max_episode_steps: int | None = None):
     """A seeded Meta-World v3 MT1 gymnasium env for ``task`` (e.g. ``"drawer-open-v3"``)."""
+    import warnings
+
     import gymnasium as gym
     import metaworld  # noqa: F401  (registers Meta-World/* envs)
+
+    # Meta-World's observations step outside its declared Box; gymnasium's checker warns every step.
+    warnings.filterwarnings("ignore", module="gymnasium.utils.passive_env_checker")
 
     kwargs = {"env_name": task, "seed": seed}
     if max_episode_steps is not None:

@@ -148,4 +148,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run through the importable module so sub-commands register into the same registry.
+    from vidreward.pipeline.cli import main as _main
+
+    sys.exit(_main())

@@ -239,8 +239,13 @@ def run_render(cfg: RenderConfig) -> list[dict]:
     for rec in records:
         split = "validation" if rec["episode"] >= cfg.episodes - n_val else "train"
         splits[split].extend(rec["entries"])
+    # Merge with entries other runs wrote into the same folder (e.g. other tasks or cameras).
+    ours = {e["id"] for entries in splits.values() for e in entries}
     for split, entries in splits.items():
-        write_atomic(cfg.output / "labels" / f"{split}.json", json.dumps(entries, indent=1).encode())
+        path = cfg.output / "labels" / f"{split}.json"
+        kept = [e for e in json.loads(path.read_text()) if e["id"] not in ours] if path.exists() else []
+        merged = sorted(kept + entries, key=lambda e: e["id"])
+        write_atomic(path, json.dumps(merged, indent=1).encode())
     if cfg.lerobot is not None:
         write_lerobot(records, cfg)
     return records

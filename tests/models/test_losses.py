@@ -1,0 +1,85 @@
+import numpy as np
+import pytest
+import torch
+
+from vidreward.datasets.sampler import ClipGroupSampler
+from vidreward.models import REWARD_MODELS, EncoderConfig, ModelConfig, build_model
+from vidreward.models.hold_c import triplet_loss
+
+from factories import brightness_clips, write_frame_shards
+
+
+def tiny_cfg(**kw):
+    return ModelConfig(encoder=EncoderConfig(resolution=16, feature_dim=16, channels=8, augment=False), hidden=32, **kw)
+
+
+def tiny_batch(g=4, k=4, size=16):
+    rng = np.random.default_rng(0)
+    frames = torch.from_numpy(rng.integers(0, 255, (g, k, size, size, 3), dtype=np.uint8))
+    times = torch.tensor([[0.0, 0.5, 0.1, 0.6]] * g)
+    return {"frames": frames, "times": times, "goal": frames[:, -1], "goal_time": torch.full((g,), 1.0),
+            "same_label": torch.tensor([True, True, False, False])}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(REWARD_MODELS) + ["ranking_goalfree"])
+def test_every_loss_is_finite_and_trains(name):
+    torch.manual_seed(0)
+    model = build_model(name, tiny_cfg())
+    loss, metrics = model(tiny_batch())
+    assert loss.ndim == 0 and torch.isfinite(loss)
+    loss.backward()
+    grads = [p.grad for p in model.parameters() if p.grad is not None]
+    assert grads and any(g.abs().sum() > 0 for g in grads)
+    assert all(torch.isfinite(torch.as_tensor(v)) or torch.isnan(torch.as_tensor(v)) for v in metrics.values())
+
+
+def test_bradley_terry_loss_matches_formula():
+    model = build_model("ranking", tiny_cfg())
+    batch = tiny_batch(g=2)
+    with torch.no_grad():
+        fs, fg = model.encode_batch(batch)
+        u = model.utility(fs, fg[:, None].expand(-1, 4, -1))
+        t = batch["times"]
+        terms = []
+        for gi in range(2):
+            for i in range(4):
+                for j in range(4):
+                    if t[gi, j] > t[gi, i]:
+                        terms.append(-torch.nn.functional.logsigmoid(u[gi, j] - u[gi, i]))
+                    elif t[gi, j] < t[gi, i]:
+                        terms.append(-torch.nn.functional.logsigmoid(u[gi, i] - u[gi, j]))
+        loss, _ = model(batch)
+    assert loss.item() == pytest.approx(torch.stack(terms).mean().item(), rel=1e-5)
+
+
+def test_triplet_loss_known_values():
+    t = torch.tensor([[0.0, 1.0, 0.1, 1.1]])  # anchors at 0 and 1 s, positives 0.1 s later
+    e = torch.tensor([[[0.0, 0.0], [5.0, 0.0], [0.0, 0.0], [5.0, 0.0]]])
+    loss, _ = triplet_loss(e, t, margin=0.2, neg_window=0.4)
+    assert loss.item() == pytest.approx(0.0, abs=1e-3)  # positives coincide, negatives 5 away
+    collapsed = torch.zeros(1, 4, 2)
+    loss, _ = triplet_loss(collapsed, t, margin=0.2, neg_window=0.4)
+    assert loss.item() == pytest.approx(0.2, abs=1e-3)  # d_ap = d_an = 0 -> margin
+    near = torch.tensor([[0.0, 0.0, 0.1, 0.1]])  # nothing beyond 0.4 s: no valid triplet
+    loss, m = triplet_loss(e, near, margin=0.2, neg_window=0.4)
+    assert loss.item() == 0.0 and m["triplets"].item() == 0
+
+
+def test_sampler_windows_and_partners(tmp_path):
+    clips = brightness_clips(6, 20)
+    labels = {c: ("a" if i < 3 else "b") for i, c in enumerate(clips)}
+    root = write_frame_shards(tmp_path / "s", clips, labels)
+    s = ClipGroupSampler(root, list(clips), groups=8, frames_per_group=6, seed=3, hard_fraction=0.5)
+    same = []
+    for step in range(20):
+        b = s.batch(step)
+        t = b["times"].numpy()
+        dt = np.abs(t[:, :3] - t[:, 3:])
+        assert (dt <= 0.2 + 1e-6).all() and (dt > 0).all()  # positives within 0.2 s, never the anchor
+        frames = b["frames"].numpy()
+        assert not np.array_equal(b["goal"][0].numpy(), b["goal"][1].numpy())  # partners differ
+        same.append(b["same_label"].numpy())
+        np.testing.assert_array_equal(b["frames"].numpy(), s.batch(step)["frames"].numpy())  # deterministic
+        assert frames.shape == (8, 6, 16, 16, 3)
+    frac = np.concatenate(same).mean()
+    assert 0.3 < frac < 0.95  # part hard (same label), part other label

@@ -1,0 +1,123 @@
+import csv
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from factories import brightness_clips, write_frame_shards
+from vidreward.eval.metrics import mean_voc
+from vidreward.models import load_reward
+from vidreward.pipeline.train import TrainConfig, TrainingDiverged, run_train
+
+TINY = dict(resolution=16, groups=8, frames_per_group=4, num_workers=0, threads=1)
+
+
+@pytest.fixture(scope="module")
+def shards(tmp_path_factory):
+    root = tmp_path_factory.mktemp("shards")
+    clips = brightness_clips(10, 12)
+    labels = {c: ("a" if i % 2 else "b") for i, c in enumerate(clips)}
+    splits = {c: ("validation" if i >= 8 else "train") for i, c in enumerate(clips)}
+    return write_frame_shards(root, clips, labels, splits), clips
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_ranking_learns_brightness_order(shards, tmp_path):
+    root, clips = shards
+    run_train(TrainConfig(shards=root, output=tmp_path / "run", models=["ranking"], steps=300, val_every=100, **TINY))
+    rm = load_reward(tmp_path / "run" / "ranking")
+    curves = [rm.reward(clips[c], clips[c][-1]) for c in ["clip08", "clip09"]]  # held-out clips
+    assert mean_voc(curves) > 0.9
+    assert rows(tmp_path / "run" / "ranking" / "metrics.csv")[-1]["val/voc"]
+    for f in ["config.yaml", "best.pt", "last.pt", "metrics.csv"]:
+        assert (tmp_path / "run" / "ranking" / f).exists()
+
+
+def test_all_models_serve_through_load_reward(shards, tmp_path):
+    root, clips = shards
+    run_train(TrainConfig(shards=root, output=tmp_path / "run", steps=4, val_every=2,
+                          models=["ranking", "discriminator", "hold_r", "hold_c", "ranking_goalfree"], **TINY))  # fmt: skip
+    frames, goal = clips["clip08"], clips["clip08"][-1]
+    for name in ["ranking", "discriminator", "hold_r", "hold_c", "rank2reward"]:
+        rm = load_reward(tmp_path / "run" / name)
+        r = rm.reward(frames, goal)
+        assert r.shape == (12,) and r.dtype == np.float32 and np.isfinite(r).all()
+        np.testing.assert_allclose(rm.reward(frames, np.stack([goal] * 12)), r, rtol=1e-4, atol=1e-5)
+    r2r = load_reward(tmp_path / "run" / "rank2reward")
+    expected = r2r.ranking.reward(frames, goal) + 0.5 * r2r.discriminator.reward(frames, goal)
+    np.testing.assert_allclose(r2r.reward(frames, goal), expected, rtol=1e-5)
+    free = load_reward(tmp_path / "run" / "ranking_goalfree")
+    assert free.reward(frames, None).shape == (12,)
+    # HOLD: the goal itself scores exactly 0 (d(g, g) baseline subtracted), everything else <= 0.
+    hold = load_reward(tmp_path / "run" / "hold_r").reward(np.concatenate([frames, goal[None]]), goal)
+    assert hold[-1] == 0.0 and (hold <= 0).all()
+    with pytest.raises(ValueError, match="goal-conditioned"):
+        load_reward(tmp_path / "run" / "hold_c").reward(frames, None)
+    with pytest.raises(FileNotFoundError):
+        load_reward(tmp_path / "nothing")
+
+
+def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path):
+    root, _ = shards
+    base = dict(shards=root, models=["hold_r"], val_every=5, **TINY)
+    run_train(TrainConfig(output=tmp_path / "full", steps=10, **base))
+    run_train(TrainConfig(output=tmp_path / "part", steps=5, **base))
+    with pytest.raises(FileExistsError, match="--resume"):
+        run_train(TrainConfig(output=tmp_path / "part", steps=10, **base))
+    run_train(TrainConfig(output=tmp_path / "part", steps=10, resume=True, **base))
+    full, part = rows(tmp_path / "full" / "hold_r" / "metrics.csv"), rows(tmp_path / "part" / "hold_r" / "metrics.csv")
+    assert [r["step"] for r in part] == ["5", "10"]
+    assert float(part[1]["train/loss"]) == pytest.approx(float(full[1]["train/loss"]), rel=1e-5)
+    a = torch.load(tmp_path / "full" / "hold_r" / "last.pt", weights_only=False)["model"]
+    b = torch.load(tmp_path / "part" / "hold_r" / "last.pt", weights_only=False)["model"]
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6)
+
+
+def test_nan_loss_stops_and_keeps_last_good_checkpoint(shards, tmp_path, monkeypatch):
+    root, _ = shards
+    from vidreward.models.hold_r import HoldR
+
+    original = HoldR.forward
+
+    def poisoned(self, batch):
+        loss, m = original(self, batch)
+        return (loss * float("nan") if int(os.environ["_STEP"]) > 6 else loss), m
+
+    calls = {"n": 0}
+
+    def counting(self, batch):
+        calls["n"] += 1
+        os.environ["_STEP"] = str(calls["n"])
+        return poisoned(self, batch)
+
+    monkeypatch.setattr(HoldR, "forward", counting)
+    with pytest.raises(TrainingDiverged, match="step 7"):
+        run_train(TrainConfig(shards=root, output=tmp_path / "run", models=["hold_r"], steps=20, val_every=5, **TINY))
+    ckpt = torch.load(tmp_path / "run" / "hold_r" / "last.pt", weights_only=False)
+    assert ckpt["step"] == 5
+    assert all(torch.isfinite(v).all() for v in ckpt["model"].values())
+
+
+def test_ddp_two_cpu_processes(shards, tmp_path):
+    root, _ = shards
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "--master-port", "29533",
+           "-m", "vidreward.pipeline.cli", "train", "--shards", str(root), "--output", str(tmp_path / "run"),
+           "--models", "ranking", "--steps", "6", "--val-every", "3", "--resolution", "16", "--batch-size", "16",
+           "--frames-per-group", "4", "--num-workers", "0"]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stderr[-2000:]
+    import yaml
+
+    meta = yaml.safe_load((tmp_path / "run" / "ranking" / "config.yaml").read_text())
+    assert meta["world_size"] == 2
+    assert [r["step"] for r in rows(tmp_path / "run" / "ranking" / "metrics.csv")] == ["3", "6"]
+    assert load_reward(tmp_path / "run" / "ranking").reward(np.zeros((2, 16, 16, 3), np.uint8), np.zeros((16, 16, 3), np.uint8)).shape == (2,)

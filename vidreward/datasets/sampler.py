@@ -1,0 +1,123 @@
+"""Training batches from frame shards: groups of frames per clip, deterministic in (seed, step, rank).
+
+Each DataLoader worker decodes a clip's JPEGs once and keeps the frames (``ClipCache``), then samples
+many frames per loaded clip. Because batch ``step`` depends only on ``(seed, step, rank)``, a resumed
+run sees exactly the batches an uninterrupted one would, whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+import torch
+from torch.utils.data import IterableDataset, get_worker_info
+
+from vidreward.datasets.shards import FrameShards
+
+
+class ClipCache:
+    """Decoded frames per clip (``(T, H, W, 3) uint8``), least-recently-used eviction past ``max_clips``."""
+
+    def __init__(self, shards: FrameShards, max_clips: int = 100_000):
+        self.shards, self.max_clips = shards, max_clips
+        self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
+        self.decoded = 0
+
+    def __call__(self, clip_id: str) -> np.ndarray:
+        if clip_id in self._cache:
+            self._cache.move_to_end(clip_id)
+            return self._cache[clip_id]
+        frames = self.shards.frames(clip_id)
+        self.decoded += 1
+        self._cache[clip_id] = frames
+        if len(self._cache) > self.max_clips:
+            self._cache.popitem(last=False)
+        return frames
+
+
+class ClipGroupSampler(IterableDataset):
+    """Yields batches in the layout documented in ``vidreward.models.base`` (G groups x K frames).
+
+    ``hard_fraction`` of partner pairs share a label (different episode, same task): the counterfactual
+    goals that only object placement tells apart.
+    """
+
+    def __init__(self, shards_root, clip_ids: list[str], groups: int = 16, frames_per_group: int = 8,
+                 seed: int = 0, start_step: int = 0, rank: int = 0, hard_fraction: float = 0.5,
+                 pos_window_s: float = 0.2, max_cached_clips: int = 100_000):  # fmt: skip
+        if groups < 2 or groups % 2:
+            raise ValueError(f"groups per batch must be even and >= 2, got {groups}")
+        if frames_per_group < 2 or frames_per_group % 2:
+            raise ValueError(f"frames per group must be even and >= 2, got {frames_per_group}")
+        if len(clip_ids) < 2:
+            raise ValueError(f"need at least 2 training clips, got {len(clip_ids)}")
+        self.root, self.clip_ids = shards_root, list(clip_ids)
+        self.groups, self.k, self.seed, self.start_step, self.rank = groups, frames_per_group, seed, start_step, rank
+        self.hard_fraction, self.pos_window_s, self.max_cached = hard_fraction, pos_window_s, max_cached_clips
+        shards = FrameShards(shards_root)
+        rows = shards.clips.set_index("clip_id").loc[self.clip_ids]
+        key = rows["task"] if "task" in rows and rows["task"].notna().all() else rows["label"]
+        self.labels = key.astype(str).to_numpy()
+        self.fps = rows["fps"].to_numpy(float)
+        by_label: dict[str, list[int]] = {}
+        for i, lab in enumerate(self.labels):
+            by_label.setdefault(lab, []).append(i)
+        self.by_label = {k: np.array(v) for k, v in by_label.items()}
+        self._cache: ClipCache | None = None
+
+    def cache(self) -> ClipCache:
+        if self._cache is None:  # created lazily inside each worker process
+            self._cache = ClipCache(FrameShards(self.root), self.max_cached)
+        return self._cache
+
+    def choose_clips(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Clip indices for G groups in partner pairs, and whether each pair shares a label."""
+        n = len(self.clip_ids)
+        idx, same = [], []
+        for _ in range(self.groups // 2):
+            a = int(rng.integers(n))
+            peers = self.by_label[self.labels[a]]
+            if rng.random() < self.hard_fraction and len(peers) > 1:
+                b = int(rng.choice(peers[peers != a]))
+            else:
+                b = int(rng.integers(n - 1))
+                b += b >= a
+            idx += [a, b]
+            same += [self.labels[a] == self.labels[b]] * 2
+        return np.array(idx), np.array(same)
+
+    def batch(self, step: int) -> dict:
+        rng = np.random.default_rng([self.seed, step, self.rank])
+        idx, same = self.choose_clips(rng)
+        h = self.k // 2
+        frames, times, goals, goal_times = [], [], [], []
+        for i in idx:
+            clip = self.cache()(self.clip_ids[i])
+            n, fps = len(clip), self.fps[i]
+            w = max(1, int(round(self.pos_window_s * fps)))
+            anchors = rng.integers(0, n, size=h)
+            offsets = rng.integers(1, w + 1, size=h) * rng.choice([-1, 1], size=h)
+            pos = anchors + offsets
+            pos = np.where((pos < 0) | (pos >= n), anchors - offsets, pos).clip(0, n - 1)
+            sel = np.concatenate([anchors, pos])
+            frames.append(clip[sel])
+            times.append(sel / fps)
+            goals.append(clip[-1])
+            goal_times.append((n - 1) / fps)
+        return {
+            "frames": torch.from_numpy(np.stack(frames)),
+            "times": torch.from_numpy(np.stack(times).astype(np.float32)),
+            "goal": torch.from_numpy(np.stack(goals)),
+            "goal_time": torch.tensor(goal_times, dtype=torch.float32),
+            "same_label": torch.from_numpy(same),
+            "step": torch.tensor(step),
+        }
+
+    def __iter__(self):
+        info = get_worker_info()
+        wid, nw = (info.id, info.num_workers) if info else (0, 1)
+        step = self.start_step + wid
+        while True:
+            yield self.batch(step)
+            step += nw

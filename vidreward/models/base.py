@@ -1,0 +1,94 @@
+"""The interface every reward model implements, and the batch layout they all train on.
+
+A training batch (from ``vidreward.datasets.sampler.ClipGroupSampler``) holds ``G`` groups of ``K`` frames,
+each group drawn from one clip:
+
+- ``frames``: (G, K, H, W, 3) uint8; the first K/2 are anchors, the last K/2 their positives (each within
+  the HOLD-C positive window of its anchor)
+- ``times``: (G, K) float seconds from the clip start
+- ``goal``: (G, H, W, 3) uint8, the clip's last frame; ``goal_time``: (G,) its time in seconds
+- ``same_label``: (G,) bool, whether group ``g ^ 1`` (its partner) comes from a clip with the same label
+
+Groups come in partner pairs ``(2m, 2m+1)`` from different clips, so ``frames[g ^ 1]`` are counterfactual
+frames for ``goal[g]``: part of them from the same label/task (hard counterfactuals).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import torch
+from torch import nn
+
+from vidreward.models.encoder import EncoderConfig, Preprocess, build_encoder
+
+
+@dataclass
+class ModelConfig:
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    hidden: int = 256  # MLP head width
+    goal_conditioned: bool = True  # ranking only: False gives Rank2Reward's goal-free u(s)
+    reward_scale: float = 1.0  # T in HOLD's -max(0, d(s, g) - d(g, g)) / T
+    margin: float = 0.2  # HOLD-C triplet margin
+    pos_window_s: float = 0.2  # HOLD-C positives within this many seconds of the anchor
+    neg_window_s: float = 0.4  # HOLD-C negatives beyond this many seconds
+    embed_dim: int = 32  # HOLD-C embedding size
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> ModelConfig:
+        d = dict(d)
+        enc = EncoderConfig(**d.pop("encoder", {}))
+        return ModelConfig(encoder=enc, **d)
+
+
+class RewardModel(nn.Module):
+    """Base class: owns preprocessing and an encoder; subclasses define ``forward`` (the training loss)
+    and ``reward`` (a differentiable-free scoring of frames against goals)."""
+
+    name = "base"
+    needs_goal = True
+    val_metric = "voc"  # what best.pt is chosen by
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.pre = Preprocess(cfg.encoder)
+        self.encoder = build_encoder(cfg.encoder)
+
+    def encode(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:
+        """(N, H, W, 3) uint8 -> (N, F) features."""
+        return self.encoder(self.pre(frames, augment))
+
+    def encode_batch(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """Encode a batch's frames (G, K, F) and goals (G, F) in one pass, augmented when training."""
+        g, k = batch["frames"].shape[:2]
+        flat = torch.cat([batch["frames"].flatten(0, 1), batch["goal"]])
+        feats = self.encode(flat, augment=self.training)
+        return feats[: g * k].view(g, k, -1), feats[g * k :]
+
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        raise NotImplementedError
+
+    def reward_from_features(self, fs: torch.Tensor, fg: torch.Tensor | None) -> torch.Tensor:
+        """Reward for frame features ``fs`` (B, F) against goal features ``fg`` (B, F) or None."""
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def reward(self, frames: torch.Tensor, goal: torch.Tensor | None) -> torch.Tensor:
+        """(B, H, W, 3) uint8 frames against goals (B, H, W, 3) uint8 (or None) -> (B,) rewards."""
+        fs = self.encode(frames)
+        fg = self.encode(goal) if goal is not None and self.needs_goal else None
+        return self.reward_from_features(fs, fg)
+
+
+def pair_features(fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
+    """Goal conditioning by concatenation: ``[f(s), f(g), f(s) * f(g)]``.
+
+    Concatenation (rather than FiLM) lets every frame and goal be encoded once and paired cheaply in the
+    head, so a batch of G x K frames yields G x K x K training pairs for one encoder pass; FiLM would run
+    the encoder once per (frame, goal) pair. The product term gives the head a direct similarity cue.
+    """
+    return torch.cat([fs, fg, fs * fg], dim=-1)

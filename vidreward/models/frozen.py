@@ -1,0 +1,113 @@
+"""The frozen reward API: ``load_reward(dir).reward(frames, goal) -> np.ndarray[B]``.
+
+``dir`` is a model folder of a ``vidreward train`` run (``RUN/hold_r``) holding ``best.pt``/``last.pt``,
+or ``RUN/rank2reward`` holding ``spec.yaml`` that names a ranking and a discriminator checkpoint and
+``alpha``; that one serves Rank2Reward Eq. 5: ``log p_RF(s, g) + alpha * (log D - log(1 - D))``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from vidreward.models.base import ModelConfig, RewardModel
+
+
+def _as_tensor(x, device) -> torch.Tensor:
+    if isinstance(x, torch.Tensor):
+        return x.to(device)
+    arr = np.asarray(x)
+    if arr.dtype != np.uint8:
+        raise ValueError(f"frames must be uint8 RGB, got {arr.dtype}")
+    return torch.from_numpy(np.ascontiguousarray(arr)).to(device)
+
+
+class FrozenReward:
+    """A trained reward model in eval mode, batched, without gradients, on ``device``."""
+
+    def __init__(self, model: RewardModel, device: str = "cpu", batch_size: int = 256, name: str | None = None):
+        self.model = model.to(device).eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.device = device
+        self.batch_size = batch_size
+        self.name = name or model.name
+        self.needs_goal = model.needs_goal
+
+    @torch.no_grad()
+    def reward(self, frames, goal=None) -> np.ndarray:
+        """``frames`` (B, H, W, 3) uint8; ``goal`` (H, W, 3), (B, H, W, 3) uint8 or None -> (B,) float32."""
+        frames = _as_tensor(frames, self.device)
+        if frames.ndim != 4 or frames.shape[-1] != 3:
+            raise ValueError(f"frames must be (B, H, W, 3), got {tuple(frames.shape)}")
+        if self.needs_goal and goal is None:
+            raise ValueError(f"model {self.name} is goal-conditioned: pass a goal frame")
+        b = frames.shape[0]
+        fg_single = None
+        if goal is not None and self.needs_goal:
+            goal = _as_tensor(goal, self.device)
+            if goal.ndim == 3:
+                fg_single = self.model.encode(goal[None])  # encode a shared goal once
+            elif goal.shape[0] != b:
+                raise ValueError(f"{goal.shape[0]} goals for {b} frames")
+        out = []
+        for i in range(0, b, self.batch_size):
+            fs = self.model.encode(frames[i : i + self.batch_size])
+            if not self.needs_goal:
+                fg = None
+            elif fg_single is not None:
+                fg = fg_single.expand(fs.shape[0], -1)
+            else:
+                fg = self.model.encode(goal[i : i + self.batch_size])
+            out.append(self.model.reward_from_features(fs, fg))
+        return torch.cat(out).float().cpu().numpy() if out else np.zeros(0, np.float32)
+
+
+class Rank2RewardCombined:
+    """Rank2Reward Eq. 5: ``log p_RF(s, g) + alpha * (log D(s, g) - log(1 - D(s, g)))``."""
+
+    needs_goal = True
+
+    def __init__(self, ranking: FrozenReward, discriminator: FrozenReward, alpha: float):
+        self.ranking, self.discriminator, self.alpha = ranking, discriminator, float(alpha)
+        self.name = "rank2reward"
+        self.needs_goal = ranking.needs_goal or discriminator.needs_goal
+
+    def reward(self, frames, goal=None) -> np.ndarray:
+        return self.ranking.reward(frames, goal) + self.alpha * self.discriminator.reward(frames, goal)
+
+
+def load_checkpoint(path: Path, device: str = "cpu") -> tuple[RewardModel, dict]:
+    from vidreward.models import build_model
+
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    cfg = ModelConfig.from_dict(ckpt["model_config"])
+    cfg.encoder.pretrained_path = None  # weights come from the checkpoint itself
+    model = build_model(ckpt["model_name"], cfg)
+    model.load_state_dict(ckpt["model"])
+    return model, ckpt
+
+
+def load_reward(path: str | Path, device: str = "cpu", which: str = "best", batch_size: int = 256):
+    """Serve a trained reward model frozen. ``path``: a model folder of a run, or a checkpoint file."""
+    path = Path(path)
+    if (path / "spec.yaml").exists():
+        spec = yaml.safe_load((path / "spec.yaml").read_text())
+        rank = load_reward(path / spec["ranking"], device, which, batch_size)
+        disc = load_reward(path / spec["discriminator"], device, which, batch_size)
+        return Rank2RewardCombined(rank, disc, spec["alpha"])
+    if path.is_dir():
+        ckpt = path / f"{which}.pt"
+        if not ckpt.exists():
+            ckpt = path / "last.pt"
+        if not ckpt.exists():
+            raise FileNotFoundError(f"no {which}.pt or last.pt in {path} (is it a `vidreward train` model folder?)")
+    else:
+        ckpt = path
+    if not ckpt.exists():
+        raise FileNotFoundError(f"reward model not found: {path}")
+    model, _ = load_checkpoint(ckpt, device)
+    return FrozenReward(model, device, batch_size)

@@ -1,0 +1,43 @@
+"""HOLD-R (Alakuijala et al., Sec. 3.2): a functional distance ``d(s, g)`` regressed directly onto the
+time in seconds from ``s`` to a future frame ``g`` of the same clip (squared error, all future goals).
+
+Reward (HOLD Eq. 4): ``-max(0, d(s, g) - d(g, g)) / T``; subtracting ``d(g, g)`` removes the model's
+offset at the goal itself, ``T`` (``reward_scale``) normalises.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from vidreward.models.base import ModelConfig, RewardModel, pair_features
+from vidreward.models.encoder import mlp
+
+
+class HoldR(RewardModel):
+    name = "hold_r"
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__(cfg)
+        self.head = mlp(3 * cfg.encoder.feature_dim, cfg.hidden, 1)
+
+    def distance(self, fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
+        """d(s, g) >= 0 in seconds."""
+        return F.softplus(self.head(pair_features(fs, fg)).squeeze(-1))
+
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        fs, fg = self.encode_batch(batch)
+        g, k, d = fs.shape
+        t = batch["times"]
+        # Candidate goals per clip: its K frames and its last frame.
+        goals = torch.cat([fs, fg[:, None]], 1)  # (G, K+1, F)
+        gt = torch.cat([t, batch["goal_time"][:, None]], 1)  # (G, K+1)
+        delta = gt[:, None, :] - t[:, :, None]  # [g, i, j] = t_goal_j - t_i
+        mask = (delta >= 0).float()
+        pred = self.distance(fs[:, :, None].expand(-1, -1, k + 1, -1), goals[:, None].expand(-1, k, -1, -1))
+        loss = (((pred - delta) ** 2) * mask).sum() / mask.sum().clamp(min=1)
+        mae = ((pred - delta).abs() * mask).sum() / mask.sum().clamp(min=1)
+        return loss, {"mae_s": mae.detach()}
+
+    def reward_from_features(self, fs, fg):
+        return -torch.clamp(self.distance(fs, fg) - self.distance(fg, fg), min=0) / self.cfg.reward_scale

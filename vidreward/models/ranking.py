@@ -1,0 +1,45 @@
+"""Rank2Reward's ranking model (Yang et al.): a utility ``u(s, g)`` trained with the Bradley-Terry
+cross-entropy (Eq. 1) on frame pairs from the same clip, the later frame preferred.
+
+``p_RF(s, g) = sigmoid(u(s, g))``; reward ``log p_RF`` (Sec. IV-A). With ``goal_conditioned=False`` it is
+the paper's single-task, goal-free ``u(s)``.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from vidreward.models.base import ModelConfig, RewardModel, pair_features
+from vidreward.models.encoder import mlp
+
+
+class Ranking(RewardModel):
+    name = "ranking"
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__(cfg)
+        d = cfg.encoder.feature_dim
+        self.needs_goal = cfg.goal_conditioned
+        self.head = mlp(3 * d if cfg.goal_conditioned else d, cfg.hidden, 1)
+
+    def utility(self, fs: torch.Tensor, fg: torch.Tensor | None) -> torch.Tensor:
+        """u(s, g): (..., F) features -> (...) utilities."""
+        x = pair_features(fs, fg) if self.needs_goal else fs
+        return self.head(x).squeeze(-1)
+
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        fs, fg = self.encode_batch(batch)  # (G, K, F), (G, F)
+        g, k, _ = fs.shape
+        u = self.utility(fs, fg[:, None].expand(-1, k, -1) if self.needs_goal else None)  # (G, K)
+        t = batch["times"]
+        # Bradley-Terry over every ordered pair of distinct times in a clip: P(j > i) = sigmoid(u_j - u_i).
+        diff = u[:, None, :] - u[:, :, None]  # [g, i, j] = u_j - u_i
+        later = (t[:, None, :] > t[:, :, None]).float()
+        mask = (t[:, None, :] != t[:, :, None]).float()
+        loss = (F.binary_cross_entropy_with_logits(diff, later, reduction="none") * mask).sum() / mask.sum().clamp(min=1)
+        acc = (((diff > 0).float() == later).float() * mask).sum() / mask.sum().clamp(min=1)
+        return loss, {"pair_acc": acc.detach()}
+
+    def reward_from_features(self, fs, fg):
+        return F.logsigmoid(self.utility(fs, fg))

@@ -1,0 +1,292 @@
+"""``vidreward train``: one training loop for every registered reward model.
+
+The model owns its loss (``forward(batch) -> (loss, metrics)``) and its reward; this loop owns the
+optimiser, validation, logging, checkpoints and distribution (DDP under ``torchrun``: gloo on CPU, NCCL
+on GPU). A run folder per model::
+
+    RUN/<model>/config.yaml      resolved train + model config, git commit, manifest fingerprint
+    RUN/<model>/metrics.csv      step, train/loss, the model's own metrics, val/voc or val/auroc
+    RUN/<model>/best.pt last.pt  checkpoints (model, optimiser, step, best score)
+    RUN/rank2reward/spec.yaml    when ranking and discriminator are both trained: Eq. 5 with alpha
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import os
+import subprocess
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
+from vidreward.datasets.shards import FrameShards
+from vidreward.eval.metrics import auroc, mean_voc
+from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelConfig, build_model
+from vidreward.models.encoder import EncoderConfig
+
+log = logging.getLogger(__name__)
+DEFAULT_MODELS = ("ranking", "discriminator", "hold_r", "hold_c")
+
+
+class TrainingDiverged(RuntimeError):
+    """A non-finite loss; the last good checkpoint is kept."""
+
+
+@dataclass
+class TrainConfig:
+    shards: Path  # frame shards from `vidreward shards`
+    output: Path  # run folder; one sub-folder per model
+    models: list[str] = field(default_factory=lambda: list(DEFAULT_MODELS))
+    steps: int = 1500  # optimiser steps per model
+    groups: int = 16  # clips per batch (partner pairs); frames per batch = groups * frames_per_group
+    frames_per_group: int = 8
+    lr: float = 3e-4
+    weight_decay: float = 1e-5
+    device: str = "cpu"  # cpu | cuda
+    seed: int = 0
+    val_every: int = 250  # steps between validations (best.pt chosen by the model's val metric)
+    val_clips: int = 64  # validation clips scored per validation
+    num_workers: int = 1  # DataLoader worker processes
+    resolution: int = 64
+    encoder: str = "conv"  # conv | resnet18 | resnet50
+    pretrained_path: str | None = None  # local torchvision weights for resnet encoders
+    augment: bool = True
+    alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
+    holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
+    val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split
+    resume: bool = False
+    force: bool = False
+    threads: int | None = None  # torch CPU threads (default: all cores / world size)
+
+    def __post_init__(self) -> None:
+        self.shards, self.output = Path(self.shards), Path(self.output)
+        known = [*REWARD_MODELS, *MODEL_VARIANTS]
+        bad = [m for m in self.models if m not in known]
+        if bad:
+            raise ValueError(f"unknown model(s) {', '.join(bad)}; choose from {', '.join(known)}")
+        if self.steps < 1:
+            raise ValueError(f"--steps must be positive, got {self.steps}")
+        if self.resume and self.force:
+            raise ValueError("--resume and --force exclude each other")
+        if self.device.startswith("cuda") and not torch.cuda.is_available():
+            raise ValueError("--device cuda asked for, but no CUDA device is available")
+        if self.val_every < 1:
+            raise ValueError("--val-every must be positive")
+
+    def model_config(self) -> ModelConfig:
+        enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
+                            augment=self.augment)  # fmt: skip
+        return ModelConfig(encoder=enc)
+
+
+def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
+    """Train and validation clip ids, by clip. Held-out labels/tasks are in neither."""
+    df = shards.clips
+    keep = np.ones(len(df), bool)
+    if holdout:
+        for col in ("label", "task"):
+            if col in df:
+                keep &= ~df[col].astype(str).isin(holdout).to_numpy()
+    df = df[keep]
+    val_mask = df["split"].isin(["validation", "val"]).to_numpy()
+    train_mask = df["split"].isin(["train"]).to_numpy()
+    if not val_mask.any():
+        rng = np.random.default_rng(seed)
+        ids = df.loc[train_mask, "clip_id"].to_numpy()
+        val_ids = set(rng.choice(ids, size=max(1, int(round(val_fraction * len(ids)))), replace=False)) if len(ids) > 2 else set()
+        val_mask = df["clip_id"].isin(val_ids).to_numpy()
+        train_mask &= ~val_mask
+    return list(df.loc[train_mask, "clip_id"]), list(df.loc[val_mask, "clip_id"])
+
+
+def git_commit() -> str:
+    try:
+        here = Path(__file__).resolve().parent
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+class Validator:
+    """Scores validation clips: VOC with the true goal, or same-clip vs other-clip AUROC."""
+
+    def __init__(self, shards: FrameShards, clip_ids: list[str], n: int, seed: int):
+        rng = np.random.default_rng(seed)
+        ids = list(clip_ids) if len(clip_ids) <= n else list(rng.choice(clip_ids, n, replace=False))
+        cache = ClipCache(shards)
+        self.clips = [cache(c) for c in ids]
+        self.other = [(i + 1 + int(rng.integers(len(ids) - 1))) % len(ids) if len(ids) > 1 else i for i in range(len(ids))]
+
+    def __call__(self, model, device: str) -> dict:
+        was_training = model.training
+        frozen = FrozenReward(model, device)
+        out = {}
+        if model.val_metric == "voc":
+            curves = [frozen.reward(c, c[-1]) for c in self.clips]
+            out["val/voc"] = mean_voc(curves)
+        else:
+            pos = [frozen.reward(c, c[-1]).mean() for c in self.clips]
+            neg = [frozen.reward(c, self.clips[j][-1]).mean() for c, j in zip(self.clips, self.other)]
+            out["val/auroc"] = auroc(np.array(pos), np.array(neg))
+        model.train(was_training)
+        for p in model.parameters():
+            p.requires_grad_(True)
+        return out
+
+
+def _dist_info() -> tuple[int, int, int]:
+    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
+
+
+def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: list[str], val_ids: list[str]) -> dict:
+    rank, world, local_rank = _dist_info()
+    device = cfg.device
+    if device == "cuda" and world > 1:
+        device = f"cuda:{local_rank}"
+    out = cfg.output / name
+    last_path, best_path = out / "last.pt", out / "best.pt"
+    start, best, resumed = 0, -math.inf, None
+    if out.exists() and any(out.iterdir()) and not cfg.force:
+        if not cfg.resume:
+            raise FileExistsError(f"{out} already exists; pass --resume to continue it or --force to overwrite it")
+        if last_path.exists():
+            resumed = torch.load(last_path, map_location="cpu", weights_only=False)
+    if world > 1:
+        torch.distributed.barrier()  # every rank has checked the folder before rank 0 writes to it
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    mcfg = cfg.model_config()
+    model = build_model(name, mcfg).to(device)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if resumed is not None:
+        model.load_state_dict(resumed["model"])
+        opt.load_state_dict(resumed["optimizer"])
+        start, best = resumed["step"], resumed["best"]
+        if start >= cfg.steps:
+            log.info("%s: already trained %d steps", name, start)
+            return {"model": name, "step": start, "best": best}
+    if rank == 0:
+        meta = {"model": name, "train": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()},
+                "model_config": model.cfg.to_dict(), "git_commit": git_commit(),
+                "manifest_fingerprint": shards.fingerprint(), "train_clips": len(train_ids), "val_clips": len(val_ids),
+                "world_size": world}  # fmt: skip
+        (out / "config.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    ddp = model
+    if world > 1:
+        ddp = torch.nn.parallel.DistributedDataParallel(model, device_ids=[local_rank] if device.startswith("cuda") else None)
+    sampler = ClipGroupSampler(cfg.shards, train_ids, cfg.groups, cfg.frames_per_group, seed=cfg.seed,
+                               start_step=start, rank=rank, pos_window_s=mcfg.pos_window_s)  # fmt: skip
+    loader = DataLoader(sampler, batch_size=None, num_workers=cfg.num_workers,
+                        persistent_workers=False, prefetch_factor=4 if cfg.num_workers else None)  # fmt: skip
+    validator = Validator(shards, val_ids, cfg.val_clips, cfg.seed) if rank == 0 and val_ids else None
+    metrics_path = out / "metrics.csv"
+    fields = None
+    if rank == 0 and metrics_path.exists() and resumed is not None:
+        with metrics_path.open() as f:
+            rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start]
+            fields = list(rows[0].keys()) if rows else None
+        if fields:
+            with metrics_path.open("w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=fields)
+                w.writeheader()
+                w.writerows(rows)
+    elif rank == 0 and metrics_path.exists():
+        metrics_path.unlink()
+
+    def save(path: Path, step: int) -> None:
+        tmp = path.with_suffix(".pt.tmp")
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "best": best,
+                    "model_name": name, "model_config": model.cfg.to_dict()}, tmp)  # fmt: skip
+        os.replace(tmp, path)
+
+    def log_row(row: dict) -> None:
+        nonlocal fields
+        if fields is None:
+            fields = list(row.keys())
+            with metrics_path.open("w", newline="") as f:
+                csv.DictWriter(f, fieldnames=fields).writeheader()
+        with metrics_path.open("a", newline="") as f:
+            csv.DictWriter(f, fieldnames=fields, extrasaction="ignore").writerow(row)
+
+    model.train()
+    bar = tqdm(total=cfg.steps, initial=start, desc=f"train {name}", unit="step", disable=rank != 0, dynamic_ncols=True)
+    t0, running, step = time.time(), [], start
+    val_key = "val/voc" if model.val_metric == "voc" else "val/auroc"
+    for batch in loader:
+        step = int(batch.pop("step")) + 1
+        batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+        torch.manual_seed(cfg.seed * 1_000_003 + step * 7919 + rank)  # augmentation noise, reproducible on resume
+        loss, m = ddp(batch)
+        if not torch.isfinite(loss):
+            bar.close()
+            raise TrainingDiverged(
+                f"{name}: loss is {loss.item()} at step {step}; stopped, last good checkpoint kept at {last_path}"
+            )
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        running.append(loss.item())
+        bar.update(1)
+        if rank == 0 and (step % cfg.val_every == 0 or step == cfg.steps):
+            row = {"step": step, "train/loss": float(np.mean(running)), "time_s": round(time.time() - t0, 2),
+                   **{f"train/{k}": float(v) for k, v in m.items()}, val_key: float("nan")}  # fmt: skip
+            running = []
+            if validator is not None:
+                row.update(validator(model, device))
+                score = row[val_key]
+                if score > best or not best_path.exists():
+                    best = score
+                    save(best_path, step)
+            log_row(row)
+            save(last_path, step)
+            bar.set_postfix(loss=f"{row['train/loss']:.3f}", **{val_key.split("/")[1]: f"{row[val_key]:.3f}"})
+        if step >= cfg.steps:
+            break
+    bar.close()
+    if rank == 0 and not best_path.exists():
+        save(best_path, step)
+    return {"model": name, "step": step, "best": best}
+
+
+def write_rank2reward_spec(cfg: TrainConfig) -> None:
+    out = cfg.output / "rank2reward"
+    out.mkdir(parents=True, exist_ok=True)
+    spec = {"kind": "rank2reward", "equation": "Rank2Reward Eq. 5: log p_RF(s,g) + alpha * (log D - log(1 - D))",
+            "ranking": "../ranking", "discriminator": "../discriminator", "alpha": cfg.alpha}  # fmt: skip
+    (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+
+
+def run_train(cfg: TrainConfig) -> list[dict]:
+    rank, world, local_rank = _dist_info()
+    if world > 1 and not torch.distributed.is_initialized():
+        backend = "nccl" if cfg.device.startswith("cuda") else "gloo"
+        if backend == "nccl":
+            torch.cuda.set_device(local_rank)
+        torch.distributed.init_process_group(backend)
+    torch.set_num_threads(cfg.threads or max(1, (os.cpu_count() or 1) // world))
+    shards = FrameShards(cfg.shards)
+    train_ids, val_ids = split_clips(shards, cfg.holdout_labels, cfg.val_fraction, cfg.seed)
+    if len(train_ids) < 2:
+        raise ValueError(f"only {len(train_ids)} training clips in {cfg.shards} after holdout; need at least 2")
+    results = []
+    try:
+        for name in cfg.models:
+            results.append(train_model(name, cfg, shards, train_ids, val_ids))
+            if world > 1:
+                torch.distributed.barrier()
+        if rank == 0 and {"ranking", "discriminator"} <= set(cfg.models):
+            write_rank2reward_spec(cfg)
+    finally:
+        if world > 1 and torch.distributed.is_initialized():
+            torch.distributed.destroy_process_group()
+    return results

@@ -1,0 +1,64 @@
+"""``vidreward train`` flags."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from vidreward.pipeline.cli import _csv, subcommand
+
+
+@subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
+def _train(p):
+    from vidreward.pipeline.train import DEFAULT_MODELS, TrainConfig
+
+    d = TrainConfig.__dataclass_fields__
+    p.add_argument("--shards", type=Path, required=True)
+    p.add_argument("--output", type=Path, required=True, help="run folder")
+    p.add_argument("--models", type=_csv, default=list(DEFAULT_MODELS))
+    p.add_argument("--steps", type=int, default=d["steps"].default)
+    p.add_argument("--batch-size", type=int, default=None, help="frames per batch (groups x frames-per-group)")
+    p.add_argument("--frames-per-group", type=int, default=d["frames_per_group"].default)
+    p.add_argument("--lr", type=float, default=d["lr"].default)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--val-every", type=int, default=d["val_every"].default)
+    p.add_argument("--num-workers", type=int, default=d["num_workers"].default)
+    p.add_argument("--resolution", type=int, default=d["resolution"].default)
+    p.add_argument("--encoder", default="conv", choices=["conv", "resnet18", "resnet50"])
+    p.add_argument("--pretrained-path", default=None, help="local torchvision state_dict for resnet encoders")
+    p.add_argument("--no-augment", action="store_true")
+    p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
+    p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
+    p.add_argument("--threads", type=int, default=None)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true", help="continue from last.pt")
+    g.add_argument("--force", action="store_true", help="overwrite an existing run")
+
+    def run(a):
+        from vidreward.pipeline.cli import UserError
+        from vidreward.pipeline.train import TrainingDiverged, run_train
+
+        groups = 16
+        if a.batch_size is not None:
+            if a.batch_size % (2 * a.frames_per_group):
+                raise UserError(f"--batch-size must be a multiple of 2 x --frames-per-group ({2 * a.frames_per_group})")
+            groups = a.batch_size // a.frames_per_group
+        if not (a.shards / "manifest.parquet").exists():
+            raise UserError(f"no manifest.parquet in {a.shards} (run `vidreward shards` first)")
+        cfg = TrainConfig(
+            shards=a.shards, output=a.output, models=a.models, steps=a.steps, groups=groups,
+            frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
+            num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
+            augment=not a.no_augment, alpha=a.alpha, holdout_labels=a.holdout_labels, resume=a.resume,
+            force=a.force, threads=a.threads,
+        )  # fmt: skip
+        try:
+            results = run_train(cfg)
+        except TrainingDiverged as err:
+            print(f"vidreward train: error: {err}", file=sys.stderr)
+            sys.exit(1)
+        for r in results:
+            print(f"train: {r['model']}: {r['step']} steps, best validation {r['best']:.4f} -> {cfg.output / r['model']}")
+
+    return run
