@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
-from vidreward.datasets.shards import FrameShards
+from vidreward.datasets.shards import FrameShards, clip_labels
 
 
 class ClipCache:
@@ -57,8 +57,7 @@ class ClipGroupSampler(IterableDataset):
         self.hard_fraction, self.pos_window_s, self.max_cached = hard_fraction, pos_window_s, max_cached_clips
         shards = FrameShards(shards_root)
         rows = shards.clips.set_index("clip_id").loc[self.clip_ids]
-        key = rows["task"] if "task" in rows and rows["task"].notna().all() else rows["label"]
-        self.labels = key.astype(str).to_numpy()
+        self.labels = clip_labels(rows)
         self.fps = rows["fps"].to_numpy(float)
         by_label: dict[str, list[int]] = {}
         for i, lab in enumerate(self.labels):

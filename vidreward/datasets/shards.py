@@ -140,6 +140,12 @@ def write_rejects(root: Path, rejects: list[dict]) -> None:
     write_atomic(root / "rejects.jsonl", ("\n".join(lines) + ("\n" if lines else "")).encode())
 
 
+def clip_labels(df: pd.DataFrame) -> np.ndarray:
+    """The label that defines "same task" for a manifest: ``task`` where every clip has one, else ``label``."""
+    col = "task" if "task" in df and df["task"].notna().all() else "label"
+    return df[col].astype(str).to_numpy()
+
+
 class FrameShards:
     """Read access to a shard directory written by ``vidreward shards``.
 

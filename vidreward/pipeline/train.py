@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
-from vidreward.datasets.shards import FrameShards
+from vidreward.datasets.shards import FrameShards, clip_labels
 from vidreward.eval.metrics import auroc, mean_voc
 from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelConfig, build_model
 from vidreward.models.encoder import EncoderConfig
@@ -179,6 +179,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         meta = {"model": name, "train": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()},
                 "model_config": model.cfg.to_dict(), "git_commit": git_commit(),
                 "manifest_fingerprint": shards.fingerprint(), "train_clips": len(train_ids), "val_clips": len(val_ids),
+                "train_labels": sorted(set(clip_labels(shards.clips.set_index("clip_id").loc[train_ids]))),
                 "world_size": world}  # fmt: skip
         (out / "config.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     ddp = model

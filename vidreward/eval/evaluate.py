@@ -1,0 +1,204 @@
+"""``vidreward eval``: true-goal versus counterfactual-goal reward curves for every held-out clip.
+
+For each clip (its last frame is the true goal) and each model: the reward at every frame with the true
+goal, with K counterfactual goals from clips of other labels/tasks, and with K hard counterfactual goals
+from other clips of the same label/task (another episode). Counterfactual goals come from the clips
+being evaluated, from the same camera where the manifest names cameras, chosen with ``--seed``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from vidreward.datasets.sampler import ClipCache
+from vidreward.datasets.shards import FrameShards, clip_labels
+from vidreward.eval.baselines import BASELINES
+from vidreward.eval.metrics import auroc, cf_margin, mean_voc, misorder_rate
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class EvalConfig:
+    run: Path  # a `vidreward train` run folder
+    shards: Path  # frame shards to evaluate on
+    output: Path
+    split: str = "val"  # val | test | all (all: every clip; for shards never trained on)
+    models: list[str] | None = None  # default: every model in the run plus the combined rank2reward
+    baselines: list[str] = field(default_factory=lambda: list(BASELINES))
+    clips: int | None = None  # evaluate at most this many clips (a seeded sample)
+    counterfactuals: int = 3  # K goals from other labels and K from the same label
+    seed: int = 0
+    holdout_labels: list[str] = field(default_factory=list)  # evaluate only clips of these labels/tasks
+    device: str = "cpu"
+    rrd_clips: int = 8  # clips logged to the Rerun recording
+    plot_clips: int = 4  # clips shown in curves.png
+
+    def __post_init__(self) -> None:
+        self.run, self.shards, self.output = Path(self.run), Path(self.shards), Path(self.output)
+        if self.split not in ("val", "test", "all"):
+            raise ValueError(f"--split must be val, test or all, got {self.split!r}")
+        if self.counterfactuals < 1:
+            raise ValueError("--counterfactuals must be at least 1")
+        bad = [b for b in self.baselines if b not in BASELINES]
+        if bad:
+            raise ValueError(f"unknown baseline(s) {', '.join(bad)}; choose from {', '.join(BASELINES)}")
+
+
+def discover_models(run: Path) -> list[str]:
+    """Model folders of a run: those holding a checkpoint or a rank2reward spec."""
+    if not run.is_dir():
+        raise FileNotFoundError(f"run folder not found: {run}")
+    names = sorted(p.name for p in run.iterdir() if p.is_dir() and ((p / "best.pt").exists() or (p / "last.pt").exists()
+                                                                     or (p / "spec.yaml").exists()))  # fmt: skip
+    if not names:
+        raise FileNotFoundError(f"no trained models in {run} (expected <model>/best.pt from `vidreward train`)")
+    return names
+
+
+def select_clips(shards: FrameShards, cfg: EvalConfig) -> pd.DataFrame:
+    df = shards.clips
+    if cfg.split == "val":
+        df = df[df["split"].isin(["validation", "val"])]
+    elif cfg.split == "test":
+        df = df[df["split"] == "test"]
+    if cfg.holdout_labels:
+        mask = np.zeros(len(df), bool)
+        for col in ("label", "task"):
+            if col in df:
+                mask |= df[col].astype(str).isin(cfg.holdout_labels).to_numpy()
+        df = df[mask]
+    if len(df) < 2:
+        raise ValueError(f"only {len(df)} clips in {cfg.shards} for --split {cfg.split}; need at least 2")
+    if cfg.clips and len(df) > cfg.clips:
+        df = df.sample(cfg.clips, random_state=cfg.seed).sort_values("clip_id")
+    return df.reset_index(drop=True)
+
+
+def choose_counterfactuals(df: pd.DataFrame, k: int, seed: int) -> list[tuple[list[int], list[int]]]:
+    """For each clip: (K indices of other-label clips, K indices of same-label other clips)."""
+    rng = np.random.default_rng(seed)
+    labels = clip_labels(df)
+    cams = df["camera"].astype(str).to_numpy() if "camera" in df else np.array([""] * len(df))
+    episode_col = next((c for c in ("seed", "episode_index", "video_uid") if c in df), None)
+    episodes = df[episode_col].astype(str).to_numpy() if episode_col else df["clip_id"].astype(str).to_numpy()
+    out = []
+    idx = np.arange(len(df))
+    for i in range(len(df)):
+        other = idx[(labels != labels[i])]
+        same = idx[(labels == labels[i]) & (episodes != episodes[i])]
+        picks = []
+        for pool in (other, same):
+            pref = pool[cams[pool] == cams[i]]
+            pool = pref if len(pref) else pool
+            picks.append(list(rng.choice(pool, size=min(k, len(pool)), replace=False)) if len(pool) else [])
+        out.append((picks[0], picks[1]))
+    return out
+
+
+def load_models(cfg: EvalConfig, resolution: int) -> dict:
+    from vidreward.models import load_reward
+
+    names = cfg.models or discover_models(cfg.run)
+    models = {}
+    for name in names:
+        try:
+            models[name] = load_reward(cfg.run / name, device=cfg.device)
+        except FileNotFoundError:
+            raise
+        except Exception as err:  # noqa: BLE001  (a checkpoint from another version, a corrupt file)
+            raise ValueError(f"cannot load model {name} from {cfg.run / name}: {type(err).__name__}: {err}") from None
+    for b in cfg.baselines:
+        models[b] = BASELINES[b](resolution=resolution)
+    return models
+
+
+def score_clip(model, frames: np.ndarray, goals: list[np.ndarray]) -> np.ndarray:
+    """(len(goals), T) rewards of ``frames`` against each goal, in one batched call."""
+    t = len(frames)
+    tiled = np.concatenate([frames] * len(goals))
+    goal_batch = np.repeat(np.stack(goals), t, axis=0)
+    return model.reward(tiled, goal_batch).reshape(len(goals), t)
+
+
+def metrics_for(curves: list[dict]) -> dict:
+    true = [c["true"] for c in curves]
+    cf = [list(c["cf"]) for c in curves]
+    hard = [list(c["hard"]) for c in curves]
+    pos = np.array([t.mean() for t in true])
+    neg = np.array([x.mean() for cs in cf for x in cs])
+    hneg = np.array([x.mean() for cs in hard for x in cs])
+    return {
+        "voc": mean_voc(true),
+        "cf_auroc": auroc(pos, neg),
+        "cf_auroc_same_label": auroc(pos, hneg),
+        "cf_margin": cf_margin(true, cf),
+        "misorder_rate": misorder_rate(true),
+        "n_clips": len(true),
+        "n_counterfactuals": int(len(neg) + len(hneg)),
+    }
+
+
+def evaluate(cfg: EvalConfig) -> dict:
+    if not (cfg.shards / "manifest.parquet").exists():
+        raise FileNotFoundError(f"no manifest.parquet in {cfg.shards} (run `vidreward shards` first)")
+    shards = FrameShards(cfg.shards)
+    df = select_clips(shards, cfg)
+    resolution = 64
+    models = load_models(cfg, resolution)
+    cache = ClipCache(shards)
+    cfs = choose_counterfactuals(df, cfg.counterfactuals, cfg.seed)
+    curves: dict[str, list[dict]] = {m: [] for m in models}
+    bar = tqdm(total=len(df) * len(models), desc="eval", unit="clip", dynamic_ncols=True)
+    for i, row in df.iterrows():
+        frames = cache(row["clip_id"])
+        other, same = cfs[i]
+        goals = [frames[-1]] + [cache(df.loc[j, "clip_id"])[-1] for j in other + same]
+        for name, model in models.items():
+            r = score_clip(model, frames, goals)
+            curves[name].append({"clip_id": row["clip_id"], "true": r[0], "cf": r[1 : 1 + len(other)],
+                                 "hard": r[1 + len(other) :], "cf_ids": [df.loc[j, "clip_id"] for j in other],
+                                 "hard_ids": [df.loc[j, "clip_id"] for j in same]})  # fmt: skip
+            bar.update(1)
+    bar.close()
+    result = {"models": {m: metrics_for(c) for m, c in curves.items()}, "split": cfg.split,
+              "run": str(cfg.run), "shards": str(cfg.shards), "seed": cfg.seed,
+              "counterfactuals_per_kind": cfg.counterfactuals}  # fmt: skip
+    # Breakdowns by camera, by task, and by whether the task was seen in training.
+    groups = {}
+    if "camera" in df:
+        groups["by_camera"] = df["camera"].astype(str).to_numpy()
+    if "task" in df:
+        groups["by_task"] = df["task"].astype(str).to_numpy()
+    seen = trained_labels(cfg.run)
+    if seen is not None:
+        groups["by_seen_task"] = np.where(np.isin(clip_labels(df), list(seen)), "seen", "unseen")
+    for key, values in groups.items():
+        result[key] = {}
+        for v in sorted(set(values)):
+            sel = np.flatnonzero(values == v)
+            if len(sel) >= 1:
+                result[key][v] = {m: metrics_for([c[j] for j in sel]) for m, c in curves.items()}
+    return {"metrics": result, "curves": curves, "clips": df, "cache": cache}
+
+
+def trained_labels(run: Path) -> set[str] | None:
+    """Labels/tasks the run trained on, read from its config (None if unknown)."""
+    import yaml
+
+    for cfg_path in sorted(run.glob("*/config.yaml")):
+        meta = yaml.safe_load(cfg_path.read_text())
+        if meta.get("train_labels") is not None:
+            return set(meta["train_labels"])
+        shards = Path(meta.get("train", {}).get("shards", ""))
+        if (shards / "manifest.parquet").exists():  # older runs: recompute from the training manifest
+            df = pd.read_parquet(shards / "manifest.parquet")
+            hold = set(meta["train"].get("holdout_labels") or [])
+            return {lab for lab in clip_labels(df) if lab not in hold}
+    return None
