@@ -27,6 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vidreward.datasets.metaworld_render import CAMERAS, CONTROL_HZ, FrameRenderer, Jitter, expert_policy, make_env
+from vidreward.datasets.lerobot_io import write_lerobot
 from vidreward.datasets.shards import write_atomic
 from vidreward.pipeline.executors import ordered_map
 
@@ -183,48 +184,10 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
     return record
 
 
-def write_lerobot(records: list[dict], cfg: RenderConfig) -> None:
-    """Write the rendered episodes as a LeRobot v3.0 dataset at ``cfg.lerobot``."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    if cfg.lerobot.exists():
-        raise FileExistsError(f"--lerobot {cfg.lerobot} already exists; remove it to write it again")
-    state_dim = None
-    features: dict = {}
-    ds = None
-    for rec in tqdm(records, desc="lerobot", unit="episode"):
+def _lerobot_episodes(records: list[dict], cfg: RenderConfig):
+    for rec in records:
         arr = np.load(cfg.output / ".episodes" / rec["arrays"])
-        if ds is None:
-            state_dim = arr["states"].shape[1]
-            features = {
-                "observation.state": {"dtype": "float32", "shape": (state_dim,), "names": None},
-                "action": {"dtype": "float32", "shape": (arr["actions"].shape[1],), "names": None},
-                "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
-                "next.success": {"dtype": "bool", "shape": (1,), "names": None},
-            }
-            for c in cfg.cameras:
-                features[f"observation.images.{c}"] = {
-                    "dtype": "video", "shape": (cfg.size, cfg.size, 3), "names": ["height", "width", "channels"],
-                }  # fmt: skip
-            ds = LeRobotDataset.create(
-                "vidreward/metaworld-demos", fps=int(CONTROL_HZ), features=features, root=cfg.lerobot,
-                robot_type="sawyer", use_videos=True,
-            )  # fmt: skip
-        label = task_text(rec["task"])[0]
-        for t in range(len(arr["actions"])):
-            frame = {
-                "observation.state": arr["states"][t],
-                "action": arr["actions"][t],
-                "next.reward": arr["rewards"][t : t + 1],
-                "next.success": arr["successes"][t : t + 1],
-                "task": label,
-            }
-            for c in cfg.cameras:
-                frame[f"observation.images.{c}"] = arr[f"frames_{c}"][t]
-            ds.add_frame(frame)
-        ds.save_episode()
-    if ds is not None:
-        ds.finalize()
+        yield {**{k: arr[k] for k in arr.files}, "task": task_text(rec["task"])[0]}
 
 
 def run_render(cfg: RenderConfig) -> list[dict]:
@@ -247,5 +210,6 @@ def run_render(cfg: RenderConfig) -> list[dict]:
         merged = sorted(kept + entries, key=lambda e: e["id"])
         write_atomic(path, json.dumps(merged, indent=1).encode())
     if cfg.lerobot is not None:
-        write_lerobot(records, cfg)
+        write_lerobot(cfg.lerobot, _lerobot_episodes(records, cfg), int(CONTROL_HZ), cfg.cameras, cfg.size,
+                      repo_id="vidreward/metaworld-demos")  # fmt: skip
     return records

@@ -1,0 +1,34 @@
+"""Small pieces the agents share."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def soft_update(net: nn.Module, target: nn.Module, tau: float) -> None:
+    with torch.no_grad():
+        for p, tp in zip(net.parameters(), target.parameters()):
+            tp.lerp_(p, tau)
+
+
+def mlp(inp: int, hidden: int, out: int, depth: int = 2) -> nn.Sequential:
+    layers, d = [], inp
+    for _ in range(depth):
+        layers += [nn.Linear(d, hidden), nn.ReLU(inplace=True)]
+        d = hidden
+    layers.append(nn.Linear(d, out))
+    return nn.Sequential(*layers)
+
+
+class TwinQ(nn.Module):
+    """Clipped double-Q critics ``Q1, Q2`` over ``[features, action]``."""
+
+    def __init__(self, inp: int, action_dim: int, hidden: int):
+        super().__init__()
+        self.Q1 = mlp(inp + action_dim, hidden, 1)
+        self.Q2 = mlp(inp + action_dim, hidden, 1)
+
+    def forward(self, h: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.cat([h, a], -1)
+        return self.Q1(x).squeeze(-1), self.Q2(x).squeeze(-1)

@@ -1,0 +1,102 @@
+"""Vectorised Meta-World environments in subprocesses, rendering frames where they step.
+
+Each worker owns one seeded Meta-World env and a ``FrameRenderer`` with the demo clips' camera and
+settings, so the frames a policy is rewarded on look like the video the reward was trained on. All
+envs run fixed-horizon episodes in lockstep (Meta-World does not terminate on success during training),
+so an episode boundary is the same step for every env.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class EnvSpec:
+    task: str
+    camera: str = "corner"
+    size: int = 64
+    horizon: int = 150
+    seed: int = 0
+
+
+def _worker(conn, spec: EnvSpec, index: int) -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    torch.set_num_threads(1)
+    from vidreward.datasets.metaworld_render import FrameRenderer, make_env
+
+    env = make_env(spec.task, spec.seed + 1000 * index, max_episode_steps=spec.horizon + 1)
+    renderer = FrameRenderer(env, spec.size, spec.size)
+    episode = 0
+    try:
+        while True:
+            cmd, data = conn.recv()
+            if cmd == "reset":
+                obs, _ = env.reset(seed=spec.seed + 1000 * index + episode)
+                episode += 1
+                conn.send((obs.astype(np.float32), renderer.render(spec.camera)))
+            elif cmd == "step":
+                obs, reward, _, _, info = env.step(np.asarray(data, np.float32))
+                conn.send((obs.astype(np.float32), float(reward), bool(info["success"]), renderer.render(spec.camera)))
+            elif cmd == "close":
+                break
+    finally:
+        renderer.close()
+        env.close()
+        conn.close()
+
+
+class VecEnv:
+    """``num_envs`` Meta-World envs; ``reset() -> (obs (E, D), frames (E, H, W, 3))`` and
+    ``step(actions) -> (obs, env_reward (E,), success (E,), frames)``."""
+
+    def __init__(self, spec: EnvSpec, num_envs: int = 2):
+        if num_envs < 1:
+            raise ValueError("--num-envs must be at least 1")
+        ctx = mp.get_context("spawn")
+        self.spec, self.num_envs = spec, num_envs
+        self.conns, self.procs = [], []
+        for i in range(num_envs):
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_worker, args=(child, spec, i), daemon=True)
+            p.start()
+            child.close()
+            self.conns.append(parent)
+            self.procs.append(p)
+        self.action_dim = 4
+        self.state_dim = 39
+
+    def reset(self) -> tuple[np.ndarray, np.ndarray]:
+        for c in self.conns:
+            c.send(("reset", None))
+        obs, frames = zip(*[c.recv() for c in self.conns])
+        return np.stack(obs), np.stack(frames)
+
+    def step(self, actions: np.ndarray):
+        for c, a in zip(self.conns, actions):
+            c.send(("step", a))
+        obs, rew, succ, frames = zip(*[c.recv() for c in self.conns])
+        return np.stack(obs), np.asarray(rew, np.float32), np.asarray(succ), np.stack(frames)
+
+    def close(self) -> None:
+        for c in self.conns:
+            try:
+                c.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self.procs:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.terminate()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

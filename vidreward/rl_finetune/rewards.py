@@ -1,0 +1,88 @@
+"""Reward functions for RL, from frozen video rewards (``load_reward``) and online discriminators.
+
+A reward has two parts: ``base(frames, env_reward, success)``, computed once when a transition is
+collected (frozen models never change), and, for discriminator rewards, a term computed from the
+current online ``D`` when a batch is sampled (``relabel``), because ``D`` keeps changing.
+
+- ``sparse``: 1 on success else 0.   ``oracle``: Meta-World's dense reward.
+- ``ranking``: ``log p_RF(s', g)`` (goal-free ``u(s')`` when the model has no goal input).
+- ``rank2reward``: Rank2Reward Eq. 5, ``log p_RF(s') + alpha * (log D(s') - log(1 - D(s')))``.
+- ``hold_r``, ``hold_c``: HOLD Eq. 4, ``-max(0, d(s', g) - d(g, g)) / T``, ``T`` calibrated so initial
+  frames score about -1/3; ``plus_sparse`` adds the sparse reward (the HOLD paper's setting).
+- ``gail``: ``-log(1 - D(s'))``; ``airl``: ``log D - log(1 - D)``; ``vice``: ``log D(s')`` with ``D``
+  trained on expert goal frames only; ``pixel``: ``-||s' - g||``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DISC_FORMS = {
+    "rank2reward": lambda logit: logit,  # weighted by alpha, added to log p_RF
+    "gail": lambda logit: np.logaddexp(0.0, logit),  # -log(1 - sigmoid(x)) = softplus(x)
+    "airl": lambda logit: logit,  # log D - log(1 - D)
+    "vice": lambda logit: -np.logaddexp(0.0, -logit),  # log sigmoid(x)
+}
+MODEL_REWARDS = {"ranking": "ranking", "rank2reward": "ranking", "hold_r": "hold_r", "hold_c": "hold_c"}
+REWARDS = ("sparse", "oracle", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice", "pixel")
+
+
+@dataclass
+class RewardSpec:
+    name: str
+    alpha: float = 0.5
+    plus_sparse: bool = False
+
+    def __post_init__(self) -> None:
+        if self.name not in REWARDS:
+            raise ValueError(f"unknown --reward {self.name!r}; choose from {', '.join(REWARDS)}")
+
+    @property
+    def uses_disc(self) -> bool:
+        return self.name in DISC_FORMS
+
+    @property
+    def uses_model(self) -> bool:
+        return self.name in MODEL_REWARDS
+
+
+class RewardFunction:
+    """``base`` at collection, ``total`` at sampling. ``model`` is a frozen reward (``load_reward``)."""
+
+    def __init__(self, spec: RewardSpec, model=None, goal: np.ndarray | None = None, pixel=None):
+        self.spec, self.model, self.goal, self.pixel = spec, model, goal, pixel
+        self.scale = 1.0  # HOLD's T
+        if spec.uses_model and model is None:
+            raise ValueError(f"--reward {spec.name} needs a trained model (--reward-run)")
+
+    def calibrate(self, initial_frames: np.ndarray) -> None:
+        """HOLD: choose ``T`` so the mean reward of initial frames is -1/3."""
+        if self.spec.name in ("hold_r", "hold_c"):
+            raw = self.model.reward(initial_frames, self.goal)
+            self.scale = float(max(1e-6, -3.0 * raw.mean()))
+
+    def base(self, frames: np.ndarray, env_reward: np.ndarray, success: np.ndarray) -> np.ndarray:
+        name = self.spec.name
+        if name == "sparse":
+            return success.astype(np.float32)
+        if name == "oracle":
+            return env_reward.astype(np.float32)
+        if name == "pixel":
+            return self.pixel.reward(frames, self.goal)
+        if name in MODEL_REWARDS:
+            goal = self.goal if getattr(self.model, "needs_goal", True) else None
+            r = self.model.reward(frames, goal) / self.scale
+            if self.spec.plus_sparse:
+                r = r + success.astype(np.float32)
+            return r.astype(np.float32)
+        return np.zeros(len(frames), np.float32)  # gail / airl / vice: all in the D term
+
+    def total(self, base: np.ndarray, disc_logit: np.ndarray | None) -> np.ndarray:
+        if not self.spec.uses_disc:
+            return base
+        term = DISC_FORMS[self.spec.name](disc_logit)
+        if self.spec.name == "rank2reward":
+            term = self.spec.alpha * term
+        return (base + term).astype(np.float32)
