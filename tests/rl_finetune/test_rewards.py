@@ -1,0 +1,95 @@
+import numpy as np
+import pytest
+
+from vidreward.rl_finetune.discriminator import OnlineDiscriminator
+from vidreward.rl_finetune.replay import ReplayBuffer
+from vidreward.rl_finetune.rewards import RewardFunction, RewardSpec
+
+
+class FakeHold:
+    """Stands in for a frozen HOLD model: reward = -(mean brightness distance), like -max(0, d - d(g,g))."""
+
+    needs_goal = True
+
+    def reward(self, frames, goal):
+        return -np.abs(frames.reshape(len(frames), -1).mean(1) - goal.mean()).astype(np.float32)
+
+
+def frames_of(values):
+    return np.stack([np.full((8, 8, 3), v, np.uint8) for v in values])
+
+
+def test_sparse_and_oracle():
+    succ, env = np.array([True, False]), np.array([3.0, 1.5], np.float32)
+    assert RewardFunction(RewardSpec("sparse")).base(frames_of([0, 0]), env, succ).tolist() == [1.0, 0.0]
+    assert RewardFunction(RewardSpec("oracle")).base(frames_of([0, 0]), env, succ).tolist() == [3.0, 1.5]
+
+
+def test_hold_calibration_and_plus_sparse():
+    goal = np.full((8, 8, 3), 200, np.uint8)
+    fn = RewardFunction(RewardSpec("hold_r", plus_sparse=True), FakeHold(), goal)
+    fn.calibrate(frames_of([50, 110]))  # raw -150, -90 -> mean -120 -> T = 360
+    assert fn.scale == pytest.approx(360.0)
+    r = fn.base(frames_of([50, 200]), np.zeros(2), np.array([False, True]))
+    assert r[0] == pytest.approx(-150 / 360) and r[1] == pytest.approx(1.0)  # goal frame: 0 + sparse 1
+    assert fn.base(frames_of([50, 110]), np.zeros(2), np.zeros(2, bool)).mean() == pytest.approx(-1 / 3)
+
+
+def test_discriminator_reward_forms():
+    logit = np.array([-2.0, 0.0, 3.0])
+    d = 1 / (1 + np.exp(-logit))
+    gail = RewardFunction(RewardSpec("gail")).total(np.zeros(3), logit)
+    airl = RewardFunction(RewardSpec("airl")).total(np.zeros(3), logit)
+    vice = RewardFunction(RewardSpec("vice")).total(np.zeros(3), logit)
+    np.testing.assert_allclose(gail, -np.log(1 - d), rtol=1e-5)
+    np.testing.assert_allclose(airl, np.log(d) - np.log(1 - d), rtol=1e-5)
+    np.testing.assert_allclose(vice, np.log(d), rtol=1e-5)
+    r2r = RewardFunction(RewardSpec("rank2reward", alpha=0.25), model=FakeHold())
+    base = np.log(np.array([0.2, 0.5, 0.9], np.float32))
+    np.testing.assert_allclose(r2r.total(base, logit), base + 0.25 * (np.log(d) - np.log(1 - d)), rtol=1e-5)
+
+
+def test_relabelling_follows_the_discriminator(tmp_path):
+    """Rewards of stored transitions change when D changes: they are computed at sampling time."""
+    rb = ReplayBuffer(40, 2, 3, 4, (16, 16, 3), horizon=10)
+    rb.start_episodes([0, 1], frames_of([0, 0]).repeat(2, 1).repeat(2, 2))
+    for t in range(10):
+        frames = np.stack([np.full((16, 16, 3), 250, np.uint8), np.full((16, 16, 3), 5, np.uint8)])
+        rb.add(np.zeros((2, 3)), np.zeros((2, 4)), np.zeros((2, 3)), frames, np.zeros(2), np.zeros(2), np.zeros(2, bool), t, [0, 1])
+    disc = OnlineDiscriminator(16, lr=3e-3)
+    fn = RewardFunction(RewardSpec("gail"))
+    idx = np.arange(rb.size)
+
+    def rewards():
+        return fn.total(rb.base[idx], disc.logit(rb.next_frame[idx]))
+
+    before = rewards()
+    expert = np.full((32, 16, 16, 3), 250, np.uint8)  # bright frames are "expert"
+    policy = np.full((32, 16, 16, 3), 5, np.uint8)
+    for _ in range(60):
+        disc.update(expert, policy)
+    after = rewards()
+    assert not np.allclose(before, after)
+    bright, dark = after[0::2], after[1::2]
+    assert bright.mean() > dark.mean() + 1.0  # expert-like frames now earn more
+
+
+def test_nstep_stops_at_episode_end_and_stacks_frames():
+    E, H = 2, 4
+    rb = ReplayBuffer(16, E, 1, 1, (2, 2, 3), horizon=H)
+    for ep in range(2):
+        ids = [2 * ep, 2 * ep + 1]
+        rb.start_episodes(ids, np.stack([np.full((2, 2, 3), 100 + i, np.uint8) for i in ids]))
+        for t in range(H):
+            f = np.stack([np.full((2, 2, 3), 10 * t + e + 1, np.uint8) for e in range(E)])
+            rb.add(np.zeros((E, 1)), np.zeros((E, 1)), np.full((E, 1), t + 1.0), f, np.array([1.0, 2.0]), np.zeros(E),
+                   np.zeros(E, bool), t, ids)  # fmt: skip
+    ret, disc, last = rb.nstep(np.array([0, 4, 6]), 3, 0.5, lambda j: rb.base[j])
+    np.testing.assert_allclose(ret, [1 + 0.5 + 0.25, 1 + 0.5, 1.0])  # t=0: 3 steps; t=2: 2 steps; t=3: last step
+    np.testing.assert_allclose(disc, [0.125, 0.25, 0.5])
+    assert last.tolist() == [4, 6, 6]
+    st = rb.stack(np.array([2]), 3)  # env 0 at t=1: frames [reset, reset, after t=0]
+    assert st.shape == (1, 9, 2, 2) and st[0, ::3, 0, 0].tolist() == [100, 100, 1]
+    nxt = rb.stack(np.array([2]), 3, next_obs=True)  # after t=1: [reset, t0, t1]
+    assert nxt[0, ::3, 0, 0].tolist() == [100, 1, 11]
+    assert rb.stack(np.array([9]), 2)[0, ::3, 0, 0].tolist() == [103, 103]  # env 1, 2nd episode, t=0

@@ -1,0 +1,95 @@
+import csv
+
+import numpy as np
+import pytest
+
+from factories import write_frame_shards
+from vidreward.pipeline.cli import main
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def expert_shards(tmp_path_factory):
+    """Expert-like clips of reach-v3 from the corner camera, rendered by the real simulator."""
+    from vidreward.datasets.metaworld_render import FrameRenderer, expert_policy, make_env
+
+    root = tmp_path_factory.mktemp("expert")
+    clips, labels, splits = {}, {}, {}
+    for ep in range(2):
+        env = make_env("reach-v3", 100 + ep)
+        r = FrameRenderer(env, 32, 32)
+        obs, _ = env.reset(seed=100 + ep)
+        pol, frames = expert_policy("reach-v3"), []
+        for t in range(60):
+            obs, *_ = env.step(pol.get_action(obs))
+            if t % 8 == 0:
+                frames.append(r.render("corner"))
+        r.close()
+        clips[f"reach-{ep}"] = np.stack(frames)
+        labels[f"reach-{ep}"] = "reach-v3"
+        splits[f"reach-{ep}"] = "validation" if ep else "train"
+    out = write_frame_shards(root, clips, labels, splits)
+    import pandas as pd
+
+    df = pd.read_parquet(out / "manifest.parquet")
+    df["camera"] = "corner"
+    df.to_parquet(out / "manifest.parquet")
+    return out
+
+
+COMMON = ["--task", "reach-v3", "--steps", "200", "--num-envs", "2", "--horizon", "50", "--size", "32",
+          "--seed-steps", "100", "--batch-size", "32", "--eval-every", "100", "--eval-episodes", "2",
+          "--log-every", "100"]  # fmt: skip
+
+
+def test_sac_gail_smoke_resume_rrd_and_lerobot(tmp_path, expert_shards):
+    out, lr = tmp_path / "gail", tmp_path / "lerobot"
+    args = ["rl", *COMMON, "--reward", "gail", "--expert-shards", str(expert_shards), "--disc-every", "20",
+            "--output", str(out)]  # fmt: skip
+    assert main(args) == 0
+    ev = rows(out / "eval.csv")
+    assert [r["step"] for r in ev] == ["0", "100", "200"]
+    assert all(0.0 <= float(r["success_rate"]) <= 1.0 for r in ev)
+    tr = rows(out / "train.csv")
+    assert tr and float(tr[-1]["updates"]) > 0 and "disc/loss" in tr[-1]
+    # Resume continues from the checkpoint (step 200) to 300.
+    assert main([*args[: args.index("--steps") + 1], "300", *args[args.index("--steps") + 2 :], "--resume",
+                 "--export-lerobot", str(lr)]) == 0  # fmt: skip
+    assert [r["step"] for r in rows(out / "eval.csv")] == ["0", "100", "200", "300"]
+    # The Rerun recording holds the evaluation episodes' signals.
+    import rerun.dataframe as rdf
+
+    rec = rdf.load_recording(str(out / "episodes.rrd"))
+    ents = {c.entity_path for c in rec.schema().component_columns()}
+    assert {"/episodes/0/frame", "/episodes/0/signals/env_reward", "/episodes/0/signals/success",
+            "/episodes/0/signals/learned_reward_gail"} <= ents  # fmt: skip
+    env_r = rec.view(index="step", contents="/episodes/0/signals/env_reward").select().read_all().to_pandas()
+    assert len(env_r) == 50
+    # The LeRobot export loads back with lerobot and through the lerobot shard adapter.
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("vidreward/rl-reach-v3", root=lr, video_backend="pyav")
+    assert ds.meta.total_episodes == 2 and ds.meta.total_frames == 100
+    item = ds[0]
+    assert tuple(item["observation.images.corner"].shape) == (3, 32, 32)
+    assert main(["shards", "--source", "lerobot", "--input", str(lr), "--output", str(tmp_path / "s"), "--size", "32"]) == 0
+
+
+def test_drqv2_smoke(tmp_path):
+    out = tmp_path / "drq"
+    assert main(["rl", *COMMON, "--reward", "sparse", "--agent", "drqv2", "--output", str(out)]) == 0
+    tr = rows(out / "train.csv")
+    assert float(tr[-1]["updates"]) > 0 and "std" in tr[-1]
+
+
+def test_refuses_existing_output_and_bad_reward(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["rl", *COMMON, "--steps", "100", "--reward", "oracle", "--output", str(out)]) == 0
+    assert main(["rl", *COMMON, "--reward", "oracle", "--output", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["rl", *COMMON, "--reward", "hold_r", "--reward-run", str(tmp_path / "none"), "--output", str(tmp_path / "x")]) == 2
+    assert "--reward-run folder not found" in capsys.readouterr().err
