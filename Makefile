@@ -56,10 +56,15 @@ $(RUN)/done: $(DATA)/shards/manifest.parquet
 train: $(RUN)/done
 
 # --- evaluation ----------------------------------------------------------------------------------
+# Held-out clips never trained on (new episodes, unseen cameras, unseen tasks), with breakdowns.
 $(RUN)/eval/metrics.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
-	$(VR) eval --run $(RUN) --shards $(DATA)/shards --extra-shards $(DATA)/shards-eval --output $(RUN)/eval
+	$(VR) eval --run $(RUN) --shards $(DATA)/shards-eval --split all --output $(RUN)/eval
 
-eval: $(RUN)/eval/metrics.json
+# The validation episodes of the training shards (trained tasks and jittered views).
+$(RUN)/eval-val/metrics.json: $(RUN)/done
+	$(VR) eval --run $(RUN) --shards $(DATA)/shards --split val --output $(RUN)/eval-val
+
+eval: $(RUN)/eval/metrics.json $(RUN)/eval-val/metrics.json
 
 demo: shards train eval
 	@echo "report:          $(RUN)/eval/report.md"
