@@ -2,9 +2,9 @@
 
     .venv/bin/python bench/bench_shards.py [--clips 16] [--seconds 8]
 
-Clips: ffmpeg ``testsrc2`` at 320x240, 30 fps, H.264 (generated once into bench/results/clips). Figures are
+Clips: ffmpeg ``testsrc2`` at 640x480, 30 fps, H.264 (generated once into bench/results/clips). Figures are
 output frames per second at 10 fps; the ffmpeg bound is ``ffmpeg -threads 1 -i CLIP -vf fps=10 -f null -``
-run over the same clips one after another (one decode thread = one worker).
+run over the same clips one after another; the stage decodes with one thread per worker too.
 """
 
 from __future__ import annotations
@@ -20,13 +20,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent / "results"
 
 
-def make_clips(n: int, seconds: int) -> Path:
-    d = ROOT / f"clips-{n}x{seconds}s"
+def make_clips(n: int, seconds: int, size: str) -> Path:
+    d = ROOT / f"clips-{n}x{seconds}s-{size}"
     if d.exists() and len(list(d.glob("*.mp4"))) == n:
         return d
     d.mkdir(parents=True, exist_ok=True)
     for i in range(n):
-        subprocess.run(["ffmpeg", "-v", "error", "-y", "-f", "lavfi", "-i", f"testsrc2=size=320x240:rate=30:duration={seconds}",
+        subprocess.run(["ffmpeg", "-v", "error", "-y", "-f", "lavfi", "-i", f"testsrc2=size={size}:rate=30:duration={seconds}",
                         "-vf", f"hue=h={i * 20}", "-c:v", "libx264", "-preset", "veryfast", "-pix_fmt", "yuv420p",
                         str(d / f"clip{i:03d}.mp4")], check=True)  # fmt: skip
     return d
@@ -45,7 +45,7 @@ def stage(clips: Path, workers: int) -> tuple[float, int]:
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "vidreward", "shards", "--source", "folder", "--input", str(clips), "--output",
-                    str(out), "--size", "128", "--workers", str(workers)], check=True, stderr=subprocess.DEVNULL)  # fmt: skip
+                    str(out), "--size", "128", "--workers", str(workers), "--decode-threads", "1"], check=True, stderr=subprocess.DEVNULL)  # fmt: skip
     dt = time.perf_counter() - t0
     import pandas as pd
 
@@ -55,9 +55,10 @@ def stage(clips: Path, workers: int) -> tuple[float, int]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--clips", type=int, default=16)
-    ap.add_argument("--seconds", type=int, default=8)
+    ap.add_argument("--seconds", type=int, default=20)
+    ap.add_argument("--size", default="640x480")
     a = ap.parse_args()
-    clips = make_clips(a.clips, a.seconds)
+    clips = make_clips(a.clips, a.seconds, a.size)
     frames = a.clips * a.seconds * 10
     res = {}
     for name, fn in [("ffmpeg_1thread", lambda: ffmpeg_bound(clips, 1)), ("stage_1worker", lambda: stage(clips, 1)[0]),

@@ -97,11 +97,12 @@ def decode_resampled(
     size: int | None = 128,
     start_sec: float = 0.0,
     end_sec: float | None = None,
+    threads: int = 0,
 ) -> Resampled:
     """Decode ``path`` and return the frames shown at ``start_sec + k / fps`` for ``t < end``.
 
     ``end`` is ``end_sec`` or the end of the video (last pts plus one frame duration), whichever comes
-    first. Raises ``VideoError`` for a missing, empty, non-video, undecodable or truncated file, or when
+    first. ``threads``: decoder threads (0: FFmpeg's choice). Raises ``VideoError`` for a missing, empty, non-video, undecodable or truncated file, or when
     fewer than 2 frames fall in the window.
     """
     path = Path(path)
@@ -120,6 +121,8 @@ def decode_resampled(
             raise VideoError("no video stream in file")
         stream = container.streams.video[0]
         stream.thread_type = "AUTO"
+        if threads:
+            stream.codec_context.thread_count = threads
         source_fps = float(stream.average_rate) if stream.average_rate else None
         out: list[np.ndarray] = []
         times: list[float] = []

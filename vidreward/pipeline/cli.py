@@ -86,6 +86,7 @@ def _shards(p: argparse.ArgumentParser):
     p.add_argument("--executor", choices=["local", "ray"], default="local")
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local one)")
     p.add_argument("--clips-per-shard", type=int, default=64)
+    p.add_argument("--decode-threads", type=int, default=None, help="decoder threads per clip (default: auto)")
 
     def run(a):
         from vidreward.pipeline.shards import ShardsConfig, run_shards
@@ -93,6 +94,7 @@ def _shards(p: argparse.ArgumentParser):
         cfg = ShardsConfig(
             source=a.source, input=a.input, output=a.output, fps=a.fps, size=a.size, workers=a.workers,
             executor=a.executor, ray_address=a.ray_address, clips_per_shard=a.clips_per_shard,
+            decode_threads=a.decode_threads,
         )  # fmt: skip
         if not cfg.input.is_dir():
             raise UserError(f"input root not found or not a directory: {cfg.input}")
@@ -113,15 +115,19 @@ def _extra_subcommands() -> None:
                 raise
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict]:
+def build_parser(argv: list[str] | None = None) -> tuple[argparse.ArgumentParser, dict]:
+    """The parser; only the sub-command named in ``argv`` gets its flags (they may import torch), so
+    ``vidreward shards`` starts fast."""
     _extra_subcommands()
     parser = argparse.ArgumentParser(prog="vidreward", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True)
+    chosen = next((a for a in (argv or []) if a in SUBCOMMANDS), None)
     runners = {}
     for name, (fn, help_) in SUBCOMMANDS.items():
         sp = sub.add_parser(name, help=help_, description=help_)
-        runners[name] = fn(sp)
+        if chosen is None or name == chosen:
+            runners[name] = fn(sp)
     return parser, runners
 
 
@@ -131,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
-    parser, runners = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser, runners = build_parser(argv)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from vidreward.datasets.sources import SourceError

@@ -22,7 +22,7 @@ def _rl(p):
     p.add_argument("--agent", default="sac", choices=["sac", "drqv2"])
     p.add_argument("--output", type=Path, required=True)
     for name in ("steps", "seed", "num_envs", "horizon", "size", "batch_size", "seed_steps", "n_step",
-                 "disc_every", "eval_every", "eval_episodes", "log_every", "threads"):  # fmt: skip
+                 "disc_every", "disc_resolution", "eval_every", "eval_episodes", "log_every", "threads"):  # fmt: skip
         p.add_argument("--" + name.replace("_", "-"), type=int, default=d[name].default)
     for name in ("utd", "gamma", "alpha"):
         p.add_argument("--" + name, type=float, default=d[name].default)

@@ -38,6 +38,7 @@ class ShardsConfig:
     ray_address: str | None = None  # Ray cluster address; a local cluster when absent
     clips_per_shard: int = 64  # roll over to a new shard after this many clips
     jpeg_quality: int = 90
+    decode_threads: int | None = None  # per clip; default: FFmpeg's choice with 1 worker, 1 thread per worker otherwise
 
     def __post_init__(self) -> None:
         self.input, self.output = Path(self.input), Path(self.output)
@@ -70,13 +71,14 @@ class ShardsSummary:
         )
 
 
-def process_clip(spec: ClipSpec, fps: float, size: int, quality: int) -> dict:
+def process_clip(spec: ClipSpec, fps: float, size: int, quality: int, threads: int = 0) -> dict:
     """Worker task: decode and JPEG-encode one clip; returns a manifest row with ``jpegs`` or a reject."""
     reject = {"clip_id": spec.clip_id, "source_path": spec.source_path}
     if spec.error:
         return {"reject": {**reject, "reason": spec.error}}
     try:
-        res = decode_resampled(spec.source_path, fps=fps, size=size, start_sec=spec.start_sec, end_sec=spec.end_sec)
+        res = decode_resampled(spec.source_path, fps=fps, size=size, start_sec=spec.start_sec, end_sec=spec.end_sec,
+                               threads=threads)  # fmt: skip
     except VideoError as err:
         return {"reject": {**reject, "reason": str(err)}}
     except Exception as err:  # noqa: BLE001  (a decoder crash on one file must not stop the run)
@@ -149,7 +151,8 @@ def run_shards(cfg: ShardsConfig) -> ShardsSummary:
         write_manifest(cfg.output, rows)
         write_rejects(cfg.output, rejects)
 
-    fn = partial(process_clip, fps=cfg.fps, size=cfg.size, quality=cfg.jpeg_quality)
+    threads = cfg.decode_threads if cfg.decode_threads is not None else (0 if cfg.workers == 1 else 1)
+    fn = partial(process_clip, fps=cfg.fps, size=cfg.size, quality=cfg.jpeg_quality, threads=threads)
     bar = tqdm(desc="shards", unit="clip", dynamic_ncols=True)
     try:
         for result in ordered_map(fn, todo(), cfg.executor, cfg.workers, cfg.ray_address):

@@ -78,11 +78,18 @@ class VecEnv:
         obs, frames = zip(*[c.recv() for c in self.conns])
         return np.stack(obs), np.stack(frames)
 
-    def step(self, actions: np.ndarray):
+    def step_async(self, actions: np.ndarray) -> None:
+        """Start a step in every env; the learner can update while they simulate and render."""
         for c, a in zip(self.conns, actions):
             c.send(("step", a))
+
+    def step_wait(self):
         obs, rew, succ, frames = zip(*[c.recv() for c in self.conns])
         return np.stack(obs), np.asarray(rew, np.float32), np.asarray(succ), np.stack(frames)
+
+    def step(self, actions: np.ndarray):
+        self.step_async(actions)
+        return self.step_wait()
 
     def close(self) -> None:
         for c in self.conns:

@@ -61,6 +61,7 @@ class RLConfig:
     plus_sparse: bool = False  # HOLD: add the sparse success reward
     disc_every: int = 50  # env steps between online discriminator updates
     disc_batch: int = 128
+    disc_resolution: int = 32  # the online D sees frames downsampled to this size (relabelling cost)
     eval_every: int = 1500  # env steps between evaluations (at episode boundaries)
     eval_episodes: int = 4
     log_every: int = 500
@@ -169,7 +170,7 @@ class Trainer:
         if spec.uses_disc:
             from vidreward.rl_finetune.discriminator import OnlineDiscriminator
 
-            self.disc = OnlineDiscriminator(cfg.size, device=cfg.device)
+            self.disc = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
             # VICE: the positives are the expert goal frames only (last frame of each clip ~ goal states).
             self.disc_positives = self.expert if cfg.reward != "vice" else self._goal_frames(cfg)
         self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed), cfg.num_envs)
@@ -252,7 +253,15 @@ class Trainer:
                 action = self.rng.uniform(-1, 1, (E, self.env.action_dim)).astype(np.float32)
             else:
                 action = self.agent.act(self.obs(state, stack), self.step, eval_mode)
-            next_state, env_r, succ, next_frame = self.env.step(action)
+            self.env.step_async(action)
+            if not eval_mode and self.step >= cfg.seed_steps:
+                # Gradient updates run while the envs simulate and render this step.
+                self._pending += cfg.utd * E
+                while self._pending >= 1:
+                    metrics.update(self.agent.update(self.sample_batch(), self.updates))
+                    self.updates += 1
+                    self._pending -= 1
+            next_state, env_r, succ, next_frame = self.env.step_wait()
             t1 = time.perf_counter()
             base = self.reward_fn.base(next_frame, env_r, succ)
             t_reward += time.perf_counter() - t1
@@ -271,12 +280,6 @@ class Trainer:
                 self.step += E
                 if self.disc is not None and self.step % cfg.disc_every < E:
                     metrics.update(self.update_disc())
-                if self.step >= cfg.seed_steps:
-                    self._pending += cfg.utd * E
-                    while self._pending >= 1:
-                        metrics.update(self.agent.update(self.sample_batch(), self.updates))
-                        self.updates += 1
-                        self._pending -= 1
                 if bar is not None:
                     bar.update(E)
                 if self.step % cfg.log_every < E:
