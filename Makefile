@@ -70,15 +70,21 @@ demo: shards train eval
 	@echo "report:          $(RUN)/eval/report.md"
 	@echo "reward curves:   rerun $(RUN)/eval/reward_curves.rrd"
 
-rl: $(RUN)/done
-	$(VR) rl --task drawer-open-v3 --reward rank2reward --reward-run $(RUN) --expert-shards $(DATA)/shards \
-		--steps 3000 --output $(RUN)/rl/drawer-open-rank2reward --resume
+# A short default RL run: the frozen Rank2Reward reward (Eq. 5, online D) driving SAC on drawer-open-v3.
+$(RUN)/rl/drawer-open-rank2reward/summary.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
+	$(VR) rl --task drawer-open-v3 --reward rank2reward --reward-run $(RUN) \
+		--expert-shards $(DATA)/shards,$(DATA)/shards-eval --steps 3000 --output $(RUN)/rl/drawer-open-rank2reward --resume
+
+rl: $(RUN)/rl/drawer-open-rank2reward/summary.json
 
 test: setup
 	.venv/bin/python -m pytest tests -x -q -p no:cacheprovider; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests selected"; exit 0; fi; exit $$rc
 
-bench: setup
+# Benchmarks (not tests); bench_rl.py is long: run it in the background, it resumes where it stopped.
+bench: setup $(RUN)/done
 	$(PY) bench/bench_shards.py
+	$(PY) bench/bench_train.py --shards $(DATA)/shards --run $(RUN)
+	$(PY) bench/bench_eval.py
 
 lint: setup
 	.venv/bin/ruff check vidreward tests bench

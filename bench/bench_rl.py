@@ -55,7 +55,11 @@ def table(outs: list[Path]) -> str:
         sps = tr[-1]["steps_per_s"] if tr else float("nan")
         task, reward, seed = out.parts[-3], out.parts[-2], out.parts[-1]
         cells = [f"{by_step[s]:.2f}" if s in by_step else "-" for s in _budgets(outs)]
-        lines.append(f"| {task} | {reward} | {seed[4:]} | " + " | ".join(cells) + f" | {hit if hit else '> budget'} | {sps:.1f} |")
+        lines.append(
+            f"| {task} | {reward} | {seed[4:]} | "
+            + " | ".join(cells)
+            + f" | {hit if hit else '> budget'} | {sps:.1f} |"
+        )
     return "\n".join(lines)
 
 

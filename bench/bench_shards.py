@@ -65,8 +65,12 @@ def main() -> None:
                      ("stage_2workers", lambda: stage(clips, 2)[0])]:  # fmt: skip
         dt = fn()
         res[name] = {"seconds": round(dt, 2), "frames_per_s": round(frames / dt, 1)}
-    res["stage_vs_ffmpeg_per_worker"] = round(res["stage_1worker"]["frames_per_s"] / res["ffmpeg_1thread"]["frames_per_s"], 3)
-    res["speedup_2_vs_1_workers"] = round(res["stage_2workers"]["frames_per_s"] / res["stage_1worker"]["frames_per_s"], 3)
+    res["stage_vs_ffmpeg_per_worker"] = round(
+        res["stage_1worker"]["frames_per_s"] / res["ffmpeg_1thread"]["frames_per_s"], 3
+    )
+    res["speedup_2_vs_1_workers"] = round(
+        res["stage_2workers"]["frames_per_s"] / res["stage_1worker"]["frames_per_s"], 3
+    )
     res["clips"], res["output_frames"] = a.clips, frames
     print(json.dumps(res, indent=2))
     (ROOT / "bench_shards.json").write_text(json.dumps(res, indent=2))

@@ -4,7 +4,6 @@ import json
 from pathlib import Path
 
 import pytest
-
 from factories import write_video
 
 
@@ -18,7 +17,7 @@ def ssv2_root(tmp_path: Path) -> Path:
     write_video(vids / "3.webm", 45, 30.0, codec="libvpx-vp9")
     (vids / "5.webm").write_bytes(b"")
     (vids / "6.webm").write_text("this is not a video")
-    entry = lambda i, lab: {"id": str(i), "label": lab, "template": "Pushing [something]", "placeholders": ["x"]}  # noqa: E731
+    entry = lambda i, lab: {"id": str(i), "label": lab, "template": "Pushing [something]", "placeholders": ["x"]}
     (root / "labels").mkdir()
     (root / "labels" / "train.json").write_text(
         json.dumps([entry(1, "pushing a"), entry(2, "pushing b"), entry(4, "missing"), entry(5, "empty")])

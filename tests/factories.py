@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 from fractions import Fraction
@@ -67,10 +66,9 @@ def rotate_metadata(src: Path, dst: Path, degrees: int) -> Path:
     return dst
 
 
-
-
-def write_frame_shards(root: Path, clips: dict, labels: dict | None = None, splits: dict | None = None,
-                       fps: float = 10.0) -> Path:
+def write_frame_shards(
+    root: Path, clips: dict, labels: dict | None = None, splits: dict | None = None, fps: float = 10.0
+) -> Path:
     """Write ``clips`` ({clip_id: (T, H, W, 3) uint8}) as a shard directory, as ``vidreward shards`` would."""
     from vidreward.datasets.shards import ShardWriter, encode_jpeg, write_manifest, write_rejects
 

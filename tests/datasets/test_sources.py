@@ -3,8 +3,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-
 from factories import gray_index, write_video
+
 from vidreward.datasets import FrameShards
 from vidreward.datasets.sources import SourceError, iter_clips, parse_timestamp
 from vidreward.pipeline.shards import ShardsConfig, run_shards
@@ -39,8 +39,15 @@ def test_ssv2_release_folder_name(ssv2_root, tmp_path):
 def test_ego4d_fho_actions(tmp_path):
     root = tmp_path / "ego4d"
     write_video(root / "v2" / "full_scale" / "vid-a.mp4", 50, 10.0)  # 5 s
-    act = lambda uid, s, e, **kw: {"uid": uid, "start_sec": s, "end_sec": e, "narration_text": f"#C C does {uid}",  # noqa: E731
-                                   "is_valid_action": True, "is_rejected": False, **kw}
+    act = lambda uid, s, e, **kw: {
+        "uid": uid,
+        "start_sec": s,
+        "end_sec": e,
+        "narration_text": f"#C C does {uid}",
+        "is_valid_action": True,
+        "is_rejected": False,
+        **kw,
+    }
     ann = {"videos": [{"video_uid": "vid-a", "annotated_intervals": [{"clip_uid": "c1", "start_sec": 0, "end_sec": 5,
            "narrated_actions": [act("a0", 1.0, 2.0), act("a1", 2.5, 4.0), act("a2", 0, 1, is_valid_action=False),
                                 act("a3", 3, 4, is_rejected=True)]}]}]}  # fmt: skip
@@ -100,7 +107,9 @@ def test_lerobot_dataset_round_trip(tmp_path):
     for ep, n in enumerate([20, 30]):
         for t in range(n):
             img = np.full((32, 32, 3), 4 * t, np.uint8)
-            ds.add_frame({"observation.state": np.zeros(2, np.float32), "observation.images.cam": img, "task": f"task {ep}"})
+            ds.add_frame(
+                {"observation.state": np.zeros(2, np.float32), "observation.images.cam": img, "task": f"task {ep}"}
+            )
         ds.save_episode()
     ds.finalize()
     _, shards, rejects = shard("lerobot", root, tmp_path / "out")

@@ -2,11 +2,10 @@ import math
 import subprocess
 
 import cv2
-
 import numpy as np
 import pytest
-
 from factories import gray_index, rotate_metadata, write_video
+
 from vidreward.datasets.video import VideoError, decode_resampled
 
 

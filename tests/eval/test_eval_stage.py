@@ -2,8 +2,8 @@ import json
 
 import numpy as np
 import pytest
-
 from factories import brightness_clips, write_frame_shards
+
 from vidreward.pipeline.cli import main
 from vidreward.pipeline.train import TrainConfig, run_train
 
@@ -29,7 +29,7 @@ def test_eval_end_to_end(trained, capsys):
     m = json.loads((out / "metrics.json").read_text())
     expected = {"ranking", "discriminator", "hold_r", "hold_c", "rank2reward", "pixel", "random_encoder"}
     assert set(m["models"]) == expected
-    for name, v in m["models"].items():
+    for v in m["models"].values():
         assert v["n_clips"] == 6 and v["n_counterfactuals"] == 6 * (2 + 1)  # one same-label peer each
         assert -1 <= v["voc"] <= 1 and 0 <= v["cf_auroc"] <= 1 and 0 <= v["misorder_rate"] <= 1
     assert m["split"] == "val" and set(m["by_task"]) == {"a", "b", "c"}
@@ -66,14 +66,18 @@ def test_rrd_holds_frames_and_curves(trained):
 
 def test_missing_run_and_shards_are_one_line_errors(trained, tmp_path, capsys):
     root, shards, _ = trained
-    assert main(["eval", "--run", str(tmp_path / "none"), "--shards", str(shards), "--output", str(tmp_path / "o")]) == 2
+    assert (
+        main(["eval", "--run", str(tmp_path / "none"), "--shards", str(shards), "--output", str(tmp_path / "o")]) == 2
+    )
     assert "run folder not found" in capsys.readouterr().err
     assert main(["eval", "--run", str(root / "run"), "--shards", str(tmp_path), "--output", str(tmp_path / "o")]) == 2
     assert "no manifest.parquet" in capsys.readouterr().err
     bad = tmp_path / "badrun" / "ranking"
     bad.mkdir(parents=True)
     (bad / "best.pt").write_bytes(b"not a checkpoint")
-    assert main(["eval", "--run", str(tmp_path / "badrun"), "--shards", str(shards), "--output", str(tmp_path / "o")]) == 2
+    assert (
+        main(["eval", "--run", str(tmp_path / "badrun"), "--shards", str(shards), "--output", str(tmp_path / "o")]) == 2
+    )
     assert "cannot load model ranking" in capsys.readouterr().err
 
 

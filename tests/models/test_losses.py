@@ -1,12 +1,11 @@
 import numpy as np
 import pytest
 import torch
+from factories import brightness_clips, write_frame_shards
 
 from vidreward.datasets.sampler import ClipGroupSampler
 from vidreward.models import REWARD_MODELS, EncoderConfig, ModelConfig, build_model
 from vidreward.models.hold_c import triplet_loss
-
-from factories import brightness_clips, write_frame_shards
 
 
 def tiny_cfg(**kw):

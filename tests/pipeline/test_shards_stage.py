@@ -7,8 +7,8 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-
 from factories import write_video
+
 from vidreward.datasets import FrameShards
 from vidreward.datasets.shards import ShardWriter, decode_jpeg, encode_jpeg, read_clip_jpegs
 from vidreward.pipeline.cli import main
@@ -25,7 +25,9 @@ def folder_of_clips(root, n=12, frames=30):
 
 def compare(a, b):
     cols = ["clip_id", "num_frames", "split", "label"]
-    pd.testing.assert_frame_equal(pd.read_parquet(a / "manifest.parquet")[cols], pd.read_parquet(b / "manifest.parquet")[cols])
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(a / "manifest.parquet")[cols], pd.read_parquet(b / "manifest.parquet")[cols]
+    )
     sa, sb = FrameShards(a), FrameShards(b)
     for cid in sa.clips["clip_id"]:
         np.testing.assert_array_equal(sa.frames(cid), sb.frames(cid))

@@ -6,8 +6,8 @@ import sys
 import numpy as np
 import pytest
 import torch
-
 from factories import brightness_clips, write_frame_shards
+
 from vidreward.eval.metrics import mean_voc
 from vidreward.models import load_reward
 from vidreward.pipeline.train import TrainConfig, TrainingDiverged, run_train
@@ -120,4 +120,6 @@ def test_ddp_two_cpu_processes(shards, tmp_path):
     meta = yaml.safe_load((tmp_path / "run" / "ranking" / "config.yaml").read_text())
     assert meta["world_size"] == 2
     assert [r["step"] for r in rows(tmp_path / "run" / "ranking" / "metrics.csv")] == ["3", "6"]
-    assert load_reward(tmp_path / "run" / "ranking").reward(np.zeros((2, 16, 16, 3), np.uint8), np.zeros((16, 16, 3), np.uint8)).shape == (2,)
+    assert load_reward(tmp_path / "run" / "ranking").reward(
+        np.zeros((2, 16, 16, 3), np.uint8), np.zeros((16, 16, 3), np.uint8)
+    ).shape == (2,)

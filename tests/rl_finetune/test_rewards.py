@@ -55,7 +55,17 @@ def test_relabelling_follows_the_discriminator(tmp_path):
     rb.start_episodes([0, 1], frames_of([0, 0]).repeat(2, 1).repeat(2, 2))
     for t in range(10):
         frames = np.stack([np.full((16, 16, 3), 250, np.uint8), np.full((16, 16, 3), 5, np.uint8)])
-        rb.add(np.zeros((2, 3)), np.zeros((2, 4)), np.zeros((2, 3)), frames, np.zeros(2), np.zeros(2), np.zeros(2, bool), t, [0, 1])
+        rb.add(
+            np.zeros((2, 3)),
+            np.zeros((2, 4)),
+            np.zeros((2, 3)),
+            frames,
+            np.zeros(2),
+            np.zeros(2),
+            np.zeros(2, bool),
+            t,
+            [0, 1],
+        )
     disc = OnlineDiscriminator(16, lr=3e-3)
     fn = RewardFunction(RewardSpec("gail"))
     idx = np.arange(rb.size)

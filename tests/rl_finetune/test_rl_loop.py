@@ -2,8 +2,8 @@ import csv
 
 import numpy as np
 import pytest
-
 from factories import write_frame_shards
+
 from vidreward.pipeline.cli import main
 
 
@@ -76,7 +76,10 @@ def test_sac_gail_smoke_resume_rrd_and_lerobot(tmp_path, expert_shards):
     assert ds.meta.total_episodes == 2 and ds.meta.total_frames == 100
     item = ds[0]
     assert tuple(item["observation.images.corner"].shape) == (3, 32, 32)
-    assert main(["shards", "--source", "lerobot", "--input", str(lr), "--output", str(tmp_path / "s"), "--size", "32"]) == 0
+    assert (
+        main(["shards", "--source", "lerobot", "--input", str(lr), "--output", str(tmp_path / "s"), "--size", "32"])
+        == 0
+    )
 
 
 def test_drqv2_smoke(tmp_path):
@@ -91,5 +94,19 @@ def test_refuses_existing_output_and_bad_reward(tmp_path, capsys):
     assert main(["rl", *COMMON, "--steps", "100", "--reward", "oracle", "--output", str(out)]) == 0
     assert main(["rl", *COMMON, "--reward", "oracle", "--output", str(out)]) == 2
     assert "--resume" in capsys.readouterr().err
-    assert main(["rl", *COMMON, "--reward", "hold_r", "--reward-run", str(tmp_path / "none"), "--output", str(tmp_path / "x")]) == 2
+    assert (
+        main(
+            [
+                "rl",
+                *COMMON,
+                "--reward",
+                "hold_r",
+                "--reward-run",
+                str(tmp_path / "none"),
+                "--output",
+                str(tmp_path / "x"),
+            ]
+        )
+        == 2
+    )
     assert "--reward-run folder not found" in capsys.readouterr().err

@@ -121,7 +121,10 @@ class FrameRenderer:
         m, cid = self.model, self.camera_id(camera)
         if cid not in self._saved:
             self._saved[cid] = (
-                m.cam_pos[cid].copy(), m.cam_quat[cid].copy(), m.cam_pos0[cid].copy(), m.cam_mat0[cid].copy()
+                m.cam_pos[cid].copy(),
+                m.cam_quat[cid].copy(),
+                m.cam_pos0[cid].copy(),
+                m.cam_mat0[cid].copy(),
             )
         pos, quat, pos0, mat0 = self._saved[cid]
         if m.cam_mode[cid] == self._mj.mjtCamLight.mjCAMLIGHT_FIXED:

@@ -140,7 +140,9 @@ def epic(root: Path) -> Iterator[ClipSpec]:
                     if not end > start:
                         raise ValueError("stop before start")
                 except (KeyError, ValueError) as err:
-                    yield ClipSpec(nid or f"{path.name}:{row}", "epic", split, text, str(video), error=f"bad timestamps: {err}")
+                    yield ClipSpec(
+                        nid or f"{path.name}:{row}", "epic", split, text, str(video), error=f"bad timestamps: {err}"
+                    )
                     continue
                 yield ClipSpec(nid, "epic", split, text, str(video), start, end, extra)
 
@@ -166,7 +168,13 @@ def lerobot(root: Path) -> Iterator[ClipSpec]:
             end = float(row[f"videos/{key}/to_timestamp"])
             path = root / meta.get_video_file_path(ep, key)
             yield ClipSpec(
-                f"ep{ep:06d}_{cam}", "lerobot", _hash_split(f"ep{ep}", 0.2), task, str(path), start, end,
+                f"ep{ep:06d}_{cam}",
+                "lerobot",
+                _hash_split(f"ep{ep}", 0.2),
+                task,
+                str(path),
+                start,
+                end,
                 {"episode_index": ep, "camera": cam, "task": task},
             )
 

@@ -74,7 +74,9 @@ def resize_short_side(img: np.ndarray, size: int | None) -> np.ndarray:
     return cv2.resize(img, (nw, nh), interpolation=interp)
 
 
-def _frames_with_pts(container: av.container.InputContainer, stream, start: float) -> Iterator[tuple[float, av.VideoFrame]]:
+def _frames_with_pts(
+    container: av.container.InputContainer, stream, start: float
+) -> Iterator[tuple[float, av.VideoFrame]]:
     """Yield (pts seconds relative to the stream start, frame) in presentation order."""
     t0 = float(stream.start_time * stream.time_base) if stream.start_time is not None else 0.0
     if start > 1.0:

@@ -10,7 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
-METRIC_COLUMNS = ["voc", "cf_auroc", "cf_auroc_same_label", "cf_margin", "misorder_rate", "n_clips", "n_counterfactuals"]
+METRIC_COLUMNS = [
+    "voc",
+    "cf_auroc",
+    "cf_auroc_same_label",
+    "cf_margin",
+    "misorder_rate",
+    "n_clips",
+    "n_counterfactuals",
+]
 
 
 def _entity(clip_id: str) -> str:
@@ -63,7 +71,9 @@ def plot_curves(path: Path, result: dict, n_clips: int) -> None:
     curves = result["curves"]
     models = list(curves)
     clip_ids = list(result["clips"]["clip_id"][:n_clips])
-    fig, axes = plt.subplots(len(clip_ids), len(models), figsize=(2.6 * len(models), 2.1 * len(clip_ids)), squeeze=False)
+    fig, axes = plt.subplots(
+        len(clip_ids), len(models), figsize=(2.6 * len(models), 2.1 * len(clip_ids)), squeeze=False
+    )
     for r, cid in enumerate(clip_ids):
         for c, m in enumerate(models):
             ax = axes[r][c]
@@ -105,7 +115,9 @@ def plot_summary(path: Path, metrics: dict) -> None:
     ax.axhline(0.5, color="0.7", lw=0.8, ls=":")
     ax.set_ylabel("score")
     ax.set_ylim(min(-0.1, min(metrics["models"][m]["voc"] for m in models) - 0.05), 1.05)
-    ax.set_title(f"Reward quality per model ({metrics['models'][models[0]]['n_clips']} clips, split {metrics['split']})")
+    ax.set_title(
+        f"Reward quality per model ({metrics['models'][models[0]]['n_clips']} clips, split {metrics['split']})"
+    )
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -34,9 +34,15 @@ def build_model(name: str, cfg: ModelConfig) -> RewardModel:
     return REWARD_MODELS[name](cfg)
 
 
-from vidreward.models.frozen import FrozenReward, load_reward  # noqa: E402
+from vidreward.models.frozen import FrozenReward, load_reward  # noqa: E402  (frozen imports build_model)
 
 __all__ = [
-    "REWARD_MODELS", "MODEL_VARIANTS", "ModelConfig", "EncoderConfig", "RewardModel", "build_model",
-    "FrozenReward", "load_reward",
+    "MODEL_VARIANTS",
+    "REWARD_MODELS",
+    "EncoderConfig",
+    "FrozenReward",
+    "ModelConfig",
+    "RewardModel",
+    "build_model",
+    "load_reward",
 ]  # fmt: skip

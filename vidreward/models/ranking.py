@@ -37,7 +37,9 @@ class Ranking(RewardModel):
         diff = u[:, None, :] - u[:, :, None]  # [g, i, j] = u_j - u_i
         later = (t[:, None, :] > t[:, :, None]).float()
         mask = (t[:, None, :] != t[:, :, None]).float()
-        loss = (F.binary_cross_entropy_with_logits(diff, later, reduction="none") * mask).sum() / mask.sum().clamp(min=1)
+        loss = (F.binary_cross_entropy_with_logits(diff, later, reduction="none") * mask).sum() / mask.sum().clamp(
+            min=1
+        )
         acc = (((diff > 0).float() == later).float() * mask).sum() / mask.sum().clamp(min=1)
         return loss, {"pair_acc": acc.detach()}
 

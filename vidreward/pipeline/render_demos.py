@@ -26,8 +26,15 @@ import av
 import numpy as np
 from tqdm import tqdm
 
-from vidreward.datasets.metaworld_render import CAMERAS, CONTROL_HZ, FrameRenderer, Jitter, expert_policy, make_env
 from vidreward.datasets.lerobot_io import write_lerobot
+from vidreward.datasets.metaworld_render import (
+    CAMERAS,
+    CONTROL_HZ,
+    FrameRenderer,
+    Jitter,
+    expert_policy,
+    make_env,
+)
 from vidreward.datasets.shards import write_atomic
 from vidreward.pipeline.executors import ordered_map
 

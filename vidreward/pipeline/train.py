@@ -102,7 +102,11 @@ def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, se
     if not val_mask.any():
         rng = np.random.default_rng(seed)
         ids = df.loc[train_mask, "clip_id"].to_numpy()
-        val_ids = set(rng.choice(ids, size=max(1, int(round(val_fraction * len(ids)))), replace=False)) if len(ids) > 2 else set()
+        val_ids = (
+            set(rng.choice(ids, size=max(1, int(round(val_fraction * len(ids)))), replace=False))
+            if len(ids) > 2
+            else set()
+        )
         val_mask = df["clip_id"].isin(val_ids).to_numpy()
         train_mask &= ~val_mask
     return list(df.loc[train_mask, "clip_id"]), list(df.loc[val_mask, "clip_id"])
@@ -111,7 +115,12 @@ def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, se
 def git_commit() -> str:
     try:
         here = Path(__file__).resolve().parent
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5).stdout.strip() or "unknown"
+        return (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+            ).stdout.strip()
+            or "unknown"
+        )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
@@ -124,7 +133,9 @@ class Validator:
         ids = list(clip_ids) if len(clip_ids) <= n else list(rng.choice(clip_ids, n, replace=False))
         cache = ClipCache(shards)
         self.clips = [cache(c) for c in ids]
-        self.other = [(i + 1 + int(rng.integers(len(ids) - 1))) % len(ids) if len(ids) > 1 else i for i in range(len(ids))]
+        self.other = [
+            (i + 1 + int(rng.integers(len(ids) - 1))) % len(ids) if len(ids) > 1 else i for i in range(len(ids))
+        ]
 
     def __call__(self, model, device: str) -> dict:
         was_training = model.training
@@ -184,7 +195,9 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         (out / "config.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     ddp = model
     if world > 1:
-        ddp = torch.nn.parallel.DistributedDataParallel(model, device_ids=[local_rank] if device.startswith("cuda") else None)
+        ddp = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[local_rank] if device.startswith("cuda") else None
+        )
     sampler = ClipGroupSampler(cfg.shards, train_ids, cfg.groups, cfg.frames_per_group, seed=cfg.seed,
                                start_step=start, rank=rank, pos_window_s=mcfg.pos_window_s)  # fmt: skip
     loader = DataLoader(sampler, batch_size=None, num_workers=cfg.num_workers,

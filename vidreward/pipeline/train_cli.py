@@ -59,6 +59,8 @@ def _train(p):
             print(f"vidreward train: error: {err}", file=sys.stderr)
             sys.exit(1)
         for r in results:
-            print(f"train: {r['model']}: {r['step']} steps, best validation {r['best']:.4f} -> {cfg.output / r['model']}")
+            print(
+                f"train: {r['model']}: {r['step']} steps, best validation {r['best']:.4f} -> {cfg.output / r['model']}"
+            )
 
     return run

@@ -18,7 +18,9 @@ from vidreward.models.encoder import ConvEncoder, EncoderConfig, Preprocess
 class OnlineDiscriminator(nn.Module):
     def __init__(self, resolution: int = 64, lr: float = 3e-4, device: str = "cpu"):
         super().__init__()
-        cfg = EncoderConfig(resolution=resolution, feature_dim=64, channels=16, augment=True, shift_pad=4, color_jitter=0.05)
+        cfg = EncoderConfig(
+            resolution=resolution, feature_dim=64, channels=16, augment=True, shift_pad=4, color_jitter=0.05
+        )
         self.pre, self.enc = Preprocess(cfg), ConvEncoder(cfg)
         self.head = nn.Linear(64, 1)
         self.to(device)

@@ -83,8 +83,9 @@ class Critic(nn.Module):
 class DrQv2Agent:
     uses_pixels = True
 
-    def __init__(self, pixel_shape: tuple[int, int, int], action_dim: int, cfg: DrQv2Config = DrQv2Config(),
+    def __init__(self, pixel_shape: tuple[int, int, int], action_dim: int, cfg: DrQv2Config | None = None,
                  device: str = "cpu"):  # fmt: skip
+        cfg = cfg or DrQv2Config()
         c, h, _ = pixel_shape
         self.cfg, self.device = cfg, device
         self.encoder = PixelEncoder(c, h).to(device)

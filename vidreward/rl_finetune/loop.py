@@ -87,7 +87,9 @@ class RLConfig:
             self.n_step = 3
 
 
-def expert_frames(shard_dirs: list[Path], task: str, camera: str, size: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def expert_frames(
+    shard_dirs: list[Path], task: str, camera: str, size: int
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """All frames and the goal frame (last frame of a validation clip, un-jittered where there is one) of
     the task's expert clips seen from ``camera``."""
     import cv2
@@ -181,7 +183,9 @@ class Trainer:
             self.agent = DrQv2Agent((3 * cfg.frame_stack, cfg.size, cfg.size), self.env.action_dim, DrQv2Config(),
                                     cfg.device)  # fmt: skip
         cap = cfg.steps + E * cfg.horizon
-        self.replay = ReplayBuffer(cap, E, self.env.state_dim, self.env.action_dim, (cfg.size, cfg.size, 3), cfg.horizon)
+        self.replay = ReplayBuffer(
+            cap, E, self.env.state_dim, self.env.action_dim, (cfg.size, cfg.size, 3), cfg.horizon
+        )
         self.step = 0  # env steps
         self.updates = 0
         self.episode_counter = 0
@@ -369,7 +373,9 @@ class Trainer:
         self._pending, self._t_reward, self._t_total = 0.0, 0.0, 0.0
         self._t_start, self._step_start = time.time(), self.step
         next_eval = (self.step // cfg.eval_every + 1) * cfg.eval_every
-        bar = tqdm(total=cfg.steps, initial=self.step, desc=f"rl {cfg.task} {cfg.reward}", unit="step", dynamic_ncols=True)
+        bar = tqdm(
+            total=cfg.steps, initial=self.step, desc=f"rl {cfg.task} {cfg.reward}", unit="step", dynamic_ncols=True
+        )
         try:
             if self.step == 0:
                 self.evaluate()

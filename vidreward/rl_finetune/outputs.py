@@ -16,10 +16,15 @@ def write_episodes_rrd(path: Path, episodes: list[dict], camera: str, reward_nam
     import rerun as rr
     import rerun.blueprint as rrb
 
-    tabs = [rrb.Horizontal(rrb.Spatial2DView(origin=f"episodes/{i}/frame", name="frames"),
-                           rrb.TimeSeriesView(origin=f"episodes/{i}/signals", name="signals"),
-                           column_shares=[1, 2], name=f"episode {i}")  # fmt: skip
-            for i in range(len(episodes))]
+    tabs = [
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin=f"episodes/{i}/frame", name="frames"),
+            rrb.TimeSeriesView(origin=f"episodes/{i}/signals", name="signals"),
+            column_shares=[1, 2],
+            name=f"episode {i}",
+        )  # fmt: skip
+        for i in range(len(episodes))
+    ]
     rec = rr.RecordingStream("vidreward_rl")
     rec.save(str(path), default_blueprint=rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True))
     for i, ep in enumerate(episodes):

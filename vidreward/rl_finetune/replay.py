@@ -65,7 +65,9 @@ class ReplayBuffer:
             raise RuntimeError("not enough transitions in the replay buffer to sample")
         return rng.integers(0, hi, size=batch)
 
-    def nstep(self, idx: np.ndarray, n_step: int, gamma: float, rewards_at) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def nstep(
+        self, idx: np.ndarray, n_step: int, gamma: float, rewards_at
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """n-step return, discount and final index; ``rewards_at(indices) -> rewards`` relabels."""
         ret = np.zeros(len(idx), np.float32)
         disc = np.ones(len(idx), np.float32)

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import nn
 
 from vidreward.rl_finetune.common import TwinQ, mlp, soft_update
 
@@ -30,7 +29,8 @@ class SACConfig:
 class SACAgent:
     uses_pixels = False
 
-    def __init__(self, state_dim: int, action_dim: int, cfg: SACConfig = SACConfig(), device: str = "cpu"):
+    def __init__(self, state_dim: int, action_dim: int, cfg: SACConfig | None = None, device: str = "cpu"):
+        cfg = cfg or SACConfig()
         self.cfg, self.device, self.action_dim = cfg, device, action_dim
         self.actor = mlp(state_dim, cfg.hidden, 2 * action_dim).to(device)
         self.critic = TwinQ(state_dim, action_dim, cfg.hidden).to(device)
@@ -107,5 +107,3 @@ class SACAgent:
         self.actor_opt.load_state_dict(d["actor_opt"])
         self.critic_opt.load_state_dict(d["critic_opt"])
         self.alpha_opt.load_state_dict(d["alpha_opt"])
-
-
