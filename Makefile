@@ -33,12 +33,14 @@ $(DATA)/demos/labels/train.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 \
 		--camera-jitter 10 --size 128 --workers $(WORKERS) --output $(DATA)/demos
 
-# Held-out clips never trained on: unseen cameras (corner2, egocentric gripperPOV) and unseen tasks.
+# Held-out clips never trained on: new episodes from the canonical corner view, unseen cameras (corner2,
+# egocentric gripperPOV) and unseen tasks. No jitter here: a counterfactual goal then differs from the
+# true one by the scene only, never by the viewpoint.
 $(DATA)/demos-eval/labels/validation.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes 2 --seed 1 --cameras corner,corner2,gripperPOV \
 		--val-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
 	$(VR) render-demos --tasks $(HOLDOUT_TASKS) --episodes 4 --seed 1 --cameras corner,corner3 \
-		--camera-jitter 10 --val-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
+		--val-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
 
 $(DATA)/shards/manifest.parquet: $(DATA)/demos/labels/train.json
 	$(VR) shards --source ssv2 --input $(DATA)/demos --output $(DATA)/shards --size 64 --workers $(WORKERS)

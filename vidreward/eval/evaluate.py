@@ -179,6 +179,9 @@ def evaluate(cfg: EvalConfig) -> dict:
     seen = trained_labels(cfg.run)
     if seen is not None:
         groups["by_seen_task"] = np.where(np.isin(clip_labels(df), list(seen)), "seen", "unseen")
+        if "by_camera" in groups:  # e.g. "seen/corner2": trained tasks from an unseen view
+            groups["by_seen_task_camera"] = np.char.add(np.char.add(groups["by_seen_task"].astype(str), "/"),
+                                                        groups["by_camera"].astype(str))  # fmt: skip
     for key, values in groups.items():
         result[key] = {}
         for v in sorted(set(values)):

@@ -150,7 +150,7 @@ def write_report(out: Path, result: dict, argv: list[str] | None = None) -> None
     lines = ["# vidreward eval report", "", f"- run: `{m['run']}`", f"- shards: `{m['shards']}` (split `{m['split']}`)",
              f"- command: `{cmd}`", "- versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()), "",
              "## All evaluated clips", "", *_table(m["models"]), ""]  # fmt: skip
-    for key in ("by_seen_task", "by_camera", "by_task"):
+    for key in ("by_seen_task_camera", "by_seen_task", "by_camera", "by_task"):
         for group, models in m.get(key, {}).items():
             lines += [f"## {key.removeprefix('by_').replace('_', ' ')}: {group}", "", *_table(models), ""]
     lines += ["## Plots", "", "![curves](curves.png)", "", "![summary](summary.png)", "",
