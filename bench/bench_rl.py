@@ -3,7 +3,7 @@
 background (``nohup .venv/bin/python bench/bench_rl.py ... &``).
 
     .venv/bin/python bench/bench_rl.py --tasks reach-v3,drawer-close-v3 \
-        --rewards sparse,oracle,rank2reward,hold_c --seeds 0 --steps 15000
+        --rewards oracle,sparse,rank2reward,hold_c --seeds 0 --steps 20000 --utd 1
 
 Writes ``bench/results/rl/<task>/<reward>/seed<k>/`` (the ``vidreward rl`` outputs), then
 ``bench/results/rl/results.md`` (success at each evaluated budget, steps to 80 % success, steps/s) and
@@ -70,13 +70,13 @@ def _budgets(outs: list[Path]) -> list[float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--tasks", default="reach-v3,drawer-close-v3")
+    ap.add_argument("--tasks", default="drawer-close-v3,reach-v3")
     ap.add_argument("--rewards", default="sparse,oracle,rank2reward,hold_c")
     ap.add_argument("--seeds", default="0")
-    ap.add_argument("--steps", type=int, default=15000)
+    ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--eval-every", type=int, default=2500)
     ap.add_argument("--eval-episodes", type=int, default=4)
-    ap.add_argument("--utd", type=float, default=0.5)
+    ap.add_argument("--utd", type=float, default=1.0)
     ap.add_argument("--reward-run", default="runs/default")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval")
     a = ap.parse_args()

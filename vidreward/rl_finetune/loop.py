@@ -128,12 +128,19 @@ class CSVLog:
             path.unlink()
 
     def write(self, row: dict) -> None:
-        if self.fields is None:
-            self.fields = list(row)
+        new = [k for k in row if k not in (self.fields or [])]
+        if new:  # first row, or a metric that appears later (e.g. losses once updates start)
+            old = []
+            if self.fields is not None:
+                with self.path.open() as f:
+                    old = list(csv.DictReader(f))
+            self.fields = [*(self.fields or []), *new]
             with self.path.open("w", newline="") as f:
-                csv.DictWriter(f, fieldnames=self.fields).writeheader()
+                w = csv.DictWriter(f, fieldnames=self.fields)
+                w.writeheader()
+                w.writerows(old)
         with self.path.open("a", newline="") as f:
-            csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore").writerow(row)
+            csv.DictWriter(f, fieldnames=self.fields).writerow(row)
 
 
 class Trainer:
