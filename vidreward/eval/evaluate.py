@@ -121,6 +121,8 @@ def load_models(cfg: EvalConfig, resolution: int) -> dict:
 
 def score_clip(model, frames: np.ndarray, goals: list[np.ndarray]) -> np.ndarray:
     """(len(goals), T) rewards of ``frames`` against each goal, in one batched call."""
+    if hasattr(model, "reward_matrix"):
+        return model.reward_matrix(frames, np.stack(goals))
     t = len(frames)
     tiled = np.concatenate([frames] * len(goals))
     goal_batch = np.repeat(np.stack(goals), t, axis=0)

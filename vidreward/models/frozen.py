@@ -66,6 +66,20 @@ class FrozenReward:
         return torch.cat(out).float().cpu().numpy() if out else np.zeros(0, np.float32)
 
 
+    @torch.no_grad()
+    def reward_matrix(self, frames, goals) -> np.ndarray:
+        """Rewards of every frame against every goal: (T, H, W, 3) x (G, H, W, 3) -> (G, T). Each frame and
+        each goal is encoded once (the eval stage scores a clip against 1 + 2K goals)."""
+        frames, goals = _as_tensor(frames, self.device), _as_tensor(goals, self.device)
+        t, g = frames.shape[0], goals.shape[0]
+        fs = torch.cat([self.model.encode(frames[i : i + self.batch_size]) for i in range(0, t, self.batch_size)])
+        if not self.needs_goal:
+            return self.model.reward_from_features(fs, None).float().cpu().numpy()[None].repeat(g, 0)
+        fg = self.model.encode(goals)
+        r = self.model.reward_from_features(fs.repeat(g, 1), fg.repeat_interleave(t, 0))
+        return r.view(g, t).float().cpu().numpy()
+
+
 class Rank2RewardCombined:
     """Rank2Reward Eq. 5: ``log p_RF(s, g) + alpha * (log D(s, g) - log(1 - D(s, g)))``."""
 
@@ -78,6 +92,9 @@ class Rank2RewardCombined:
 
     def reward(self, frames, goal=None) -> np.ndarray:
         return self.ranking.reward(frames, goal) + self.alpha * self.discriminator.reward(frames, goal)
+
+    def reward_matrix(self, frames, goals) -> np.ndarray:
+        return self.ranking.reward_matrix(frames, goals) + self.alpha * self.discriminator.reward_matrix(frames, goals)
 
 
 def load_checkpoint(path: Path, device: str = "cpu") -> tuple[RewardModel, dict]:
