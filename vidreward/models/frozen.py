@@ -65,7 +65,6 @@ class FrozenReward:
             out.append(self.model.reward_from_features(fs, fg))
         return torch.cat(out).float().cpu().numpy() if out else np.zeros(0, np.float32)
 
-
     @torch.no_grad()
     def reward_matrix(self, frames, goals) -> np.ndarray:
         """Rewards of every frame against every goal: (T, H, W, 3) x (G, H, W, 3) -> (G, T). Each frame and

@@ -89,14 +89,14 @@ class RLConfig:
 
 def expert_frames(
     shard_dirs: list[Path], task: str, camera: str, size: int
-) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """All frames and the goal frame (last frame of a validation clip, un-jittered where there is one) of
-    the task's expert clips seen from ``camera``."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The task's expert clips seen from ``camera``: all their frames, the goal frame (last frame of a
+    validation clip, un-jittered where there is one), and each clip's last two frames (VICE's goal states)."""
     import cv2
 
     from vidreward.datasets.shards import FrameShards
 
-    frames, goals_ranked, ids = [], [], []
+    frames, goals_ranked, ends = [], [], []
     for d in shard_dirs:
         shards = FrameShards(d)
         df = shards.clips
@@ -108,14 +108,14 @@ def expert_frames(
             if f.shape[1:3] != (size, size):
                 f = np.stack([cv2.resize(x, (size, size), interpolation=cv2.INTER_AREA) for x in f])
             frames.append(f)
-            ids.append(row["clip_id"])
+            ends.append(f[-2:])
             jitter = float(row["jitter"]) if "jitter" in row and row["jitter"] == row["jitter"] else 0.0
             is_val = row["split"] in ("validation", "val")
             goals_ranked.append(((0 if is_val else 1), jitter, row["clip_id"], f[-1]))
     if not frames:
         raise ValueError(f"no expert clips of task {task} from camera {camera} in {', '.join(map(str, shard_dirs))}")
     goal = sorted(goals_ranked, key=lambda g: g[:3])[0][3]
-    return np.concatenate(frames), goal, ids
+    return np.concatenate(frames), goal, np.concatenate(ends)
 
 
 class CSVLog:
@@ -156,7 +156,7 @@ class Trainer:
         if need_expert:
             if not cfg.expert_shards:
                 raise ValueError(f"--reward {cfg.reward} needs --expert-shards with clips of {cfg.task}")
-            self.expert, self.goal, _ = expert_frames(cfg.expert_shards, cfg.task, cfg.camera, cfg.size)
+            self.expert, self.goal, self.expert_ends = expert_frames(cfg.expert_shards, cfg.task, cfg.camera, cfg.size)
         if cfg.goal_image is not None:
             import cv2
 
@@ -181,7 +181,7 @@ class Trainer:
 
             self.disc = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
             # VICE: the positives are the expert goal frames only (last frame of each clip ~ goal states).
-            self.disc_positives = self.expert if cfg.reward != "vice" else self._goal_frames(cfg)
+            self.disc_positives = self.expert if cfg.reward != "vice" else self.expert_ends
         self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed), cfg.num_envs)
         E = cfg.num_envs
         if cfg.agent == "sac":
@@ -198,17 +198,6 @@ class Trainer:
         self.episode_counter = 0
         self.last_eval: list[dict] = []
         self._calibrated = False
-
-    def _goal_frames(self, cfg: RLConfig) -> np.ndarray:
-        from vidreward.datasets.shards import FrameShards
-
-        goals = []
-        for d in cfg.expert_shards:
-            shards = FrameShards(d)
-            df = shards.clips
-            sel = df[(df["task"] == cfg.task) & ((df["camera"] == cfg.camera) if "camera" in df else True)]
-            goals += [shards.frames(c)[-2:] for c in sel["clip_id"]]
-        return np.concatenate(goals)
 
     # ------------------------------------------------------------------------------------------------
     def rewards_at(self, idx: np.ndarray) -> np.ndarray:
