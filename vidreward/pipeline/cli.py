@@ -137,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+    if not sys.stderr.isatty():  # logs and CI: a progress line every 5 s, not every 0.1 s
+        os.environ.setdefault("TQDM_MININTERVAL", "5")
     argv = sys.argv[1:] if argv is None else argv
     parser, runners = build_parser(argv)
     args = parser.parse_args(argv)
