@@ -80,7 +80,7 @@ $(RUN)/rl/drawer-open-rank2reward/summary.json: $(RUN)/done $(DATA)/shards-eval/
 rl: $(RUN)/rl/drawer-open-rank2reward/summary.json
 
 test: setup
-	.venv/bin/python -m pytest tests -x -q -p no:cacheprovider; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests selected"; exit 0; fi; exit $$rc
+	.venv/bin/python -m pytest tests -x -p no:cacheprovider; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests selected"; exit 0; fi; exit $$rc
 
 # Benchmarks (not tests); bench_rl.py is long: run it in the background, it resumes where it stopped.
 bench: setup $(RUN)/done
