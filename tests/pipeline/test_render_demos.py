@@ -54,3 +54,14 @@ def test_jitter_preserves_look_at_and_distance():
     assert not np.allclose(new_pos, pos)
     np.testing.assert_allclose(new_mat.T @ new_mat, np.eye(3), atol=1e-9)
     assert Jitter.sample(10, 1, "corner") == Jitter.sample(10, 1, "corner") != Jitter.sample(10, 2, "corner")
+
+
+def test_bad_render_arguments(tmp_path):
+    import pytest
+
+    with pytest.raises(ValueError, match="--workers"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], workers=0)
+    with pytest.raises(ValueError, match="unknown camera"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=["nope"])
+    with pytest.raises(ValueError, match="unknown Meta-World task"):
+        RenderConfig(output=tmp_path, tasks=["reach-v9"])

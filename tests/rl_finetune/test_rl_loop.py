@@ -110,3 +110,5 @@ def test_refuses_existing_output_and_bad_reward(tmp_path, capsys):
         == 2
     )
     assert "--reward-run folder not found" in capsys.readouterr().err
+    assert main(["rl", *COMMON, "--reward", "sparse", "--size", "0", "--output", str(tmp_path / "y")]) == 2
+    assert "--size" in capsys.readouterr().err

@@ -29,9 +29,7 @@ class FrozenReward:
     """A trained reward model in eval mode, batched, without gradients, on ``device``."""
 
     def __init__(self, model: RewardModel, device: str = "cpu", batch_size: int = 256, name: str | None = None):
-        self.model = model.to(device).eval()
-        for p in self.model.parameters():
-            p.requires_grad_(False)
+        self.model = model.to(device).eval()  # every call runs under torch.no_grad()
         self.device = device
         self.batch_size = batch_size
         self.name = name or model.name

@@ -102,6 +102,8 @@ class RenderConfig:
             raise ValueError("--val-fraction must be in [0, 1]")
         if self.size < 16:
             raise ValueError("--size must be at least 16")
+        if self.workers < 1:
+            raise ValueError(f"--workers must be at least 1, got {self.workers}")
         if self.lerobot is not None:
             self.lerobot = Path(self.lerobot)
 

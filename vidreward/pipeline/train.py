@@ -149,8 +149,6 @@ class Validator:
             neg = [frozen.reward(c, self.clips[j][-1]).mean() for c, j in zip(self.clips, self.other)]
             out["val/auroc"] = auroc(np.array(pos), np.array(neg))
         model.train(was_training)
-        for p in model.parameters():
-            p.requires_grad_(True)
         return out
 
 

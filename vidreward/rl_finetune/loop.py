@@ -77,6 +77,10 @@ class RLConfig:
             raise ValueError(f"--agent must be one of {', '.join(AGENTS)}, got {self.agent!r}")
         if self.steps < 1 or self.num_envs < 1 or self.horizon < 2:
             raise ValueError("--steps, --num-envs must be positive and --horizon at least 2")
+        if self.size < 16 or self.disc_resolution < 16:
+            raise ValueError(
+                f"--size and --disc-resolution must be at least 16, got {self.size}, {self.disc_resolution}"
+            )
         if self.reward in MODEL_REWARDS and self.reward_run is None:
             raise ValueError(f"--reward {self.reward} needs --reward-run (a `vidreward train` run folder)")
         if self.reward_run is not None and not Path(self.reward_run).is_dir():
