@@ -10,7 +10,7 @@ DATA ?= data
 RUN ?= runs/default
 DEMO_TASKS ?= reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
 HOLDOUT_TASKS ?= window-open-v3,faucet-close-v3
-EPISODES ?= 8
+EPISODES ?= 10
 TRAIN_FLAGS ?=
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -31,21 +31,21 @@ setup: .venv/.deps-stamp
 # --- data: Meta-World expert clips in the SSv2 layout, then 10 fps frame shards ---------------------
 $(DATA)/demos/labels/train.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 \
-		--camera-jitter 10 --size 128 --workers $(WORKERS) --output $(DATA)/demos
+		--camera-jitter 10 --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
 
-# Held-out clips never trained on: new episodes from the canonical corner view, unseen cameras (corner2,
-# egocentric gripperPOV) and unseen tasks. No jitter here: a counterfactual goal then differs from the
-# true one by the scene only, never by the viewpoint.
-$(DATA)/demos-eval/labels/validation.json: | setup
+# Held-out clips never trained on nor selected on (all in test.json): new episodes from the canonical corner
+# view, unseen cameras (corner2, egocentric gripperPOV) and unseen tasks. No jitter here: a counterfactual
+# goal then differs from the true one by the scene only, never by the viewpoint.
+$(DATA)/demos-eval/labels/test.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes 2 --seed 1 --cameras corner,corner2,gripperPOV \
-		--val-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
+		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
 	$(VR) render-demos --tasks $(HOLDOUT_TASKS) --episodes 4 --seed 1 --cameras corner,corner3 \
-		--val-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
+		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
 
 $(DATA)/shards/manifest.parquet: $(DATA)/demos/labels/train.json
 	$(VR) shards --source ssv2 --input $(DATA)/demos --output $(DATA)/shards --size 64 --workers $(WORKERS)
 
-$(DATA)/shards-eval/manifest.parquet: $(DATA)/demos-eval/labels/validation.json
+$(DATA)/shards-eval/manifest.parquet: $(DATA)/demos-eval/labels/test.json
 	$(VR) shards --source ssv2 --input $(DATA)/demos-eval --output $(DATA)/shards-eval --size 64 --workers $(WORKERS)
 
 shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet
@@ -57,16 +57,16 @@ $(RUN)/done: $(DATA)/shards/manifest.parquet
 
 train: $(RUN)/done
 
-# --- evaluation ----------------------------------------------------------------------------------
+# --- evaluation: never on the validation clips best.pt was selected on ---------------------------------
 # Held-out clips never trained on (new episodes, unseen cameras, unseen tasks), with breakdowns.
 $(RUN)/eval/metrics.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
-	$(VR) eval --run $(RUN) --shards $(DATA)/shards-eval --split all --output $(RUN)/eval
+	$(VR) eval --run $(RUN) --shards $(DATA)/shards-eval --split test --output $(RUN)/eval
 
-# The validation episodes of the training shards (trained tasks and jittered views).
-$(RUN)/eval-val/metrics.json: $(RUN)/done
-	$(VR) eval --run $(RUN) --shards $(DATA)/shards --split val --output $(RUN)/eval-val
+# The test episodes of the training shards (trained tasks, jittered views like the training clips).
+$(RUN)/eval-test/metrics.json: $(RUN)/done
+	$(VR) eval --run $(RUN) --shards $(DATA)/shards --split test --output $(RUN)/eval-test
 
-eval: $(RUN)/eval/metrics.json $(RUN)/eval-val/metrics.json
+eval: $(RUN)/eval/metrics.json $(RUN)/eval-test/metrics.json
 
 demo: shards train eval
 	@echo "report:          $(RUN)/eval/report.md"

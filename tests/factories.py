@@ -67,9 +67,11 @@ def rotate_metadata(src: Path, dst: Path, degrees: int) -> Path:
 
 
 def write_frame_shards(
-    root: Path, clips: dict, labels: dict | None = None, splits: dict | None = None, fps: float = 10.0
+    root: Path, clips: dict, labels: dict | None = None, splits: dict | None = None, fps: float = 10.0,
+    columns: dict | None = None,
 ) -> Path:
-    """Write ``clips`` ({clip_id: (T, H, W, 3) uint8}) as a shard directory, as ``vidreward shards`` would."""
+    """Write ``clips`` ({clip_id: (T, H, W, 3) uint8}) as a shard directory, as ``vidreward shards`` would.
+    ``columns``: extra manifest columns, ``{name: {clip_id: value}}`` (e.g. ``source_video``, ``camera``)."""
     from vidreward.datasets.shards import ShardWriter, encode_jpeg, write_manifest, write_rejects
 
     (root / "shards").mkdir(parents=True, exist_ok=True)
@@ -81,7 +83,8 @@ def write_frame_shards(
             rows.append({"clip_id": cid, "source": "test", "split": (splits or {}).get(cid, "train"), "label": label,
                          "task": label, "num_frames": len(frames), "fps": fps, "height": frames.shape[1],
                          "width": frames.shape[2], "duration_s": len(frames) / fps, "shard": "shard-00000.mcap",
-                         "source_path": "", "start_sec": 0.0, "end_sec": None})  # fmt: skip
+                         "source_path": "", "start_sec": 0.0, "end_sec": None,
+                         **{k: v[cid] for k, v in (columns or {}).items() if cid in v}})  # fmt: skip
     write_manifest(root, rows)
     write_rejects(root, [])
     return root

@@ -116,7 +116,8 @@ def test_lerobot_dataset_round_trip(tmp_path):
     clips = shards.clips.set_index("clip_id")
     assert not rejects
     assert list(clips.index) == ["ep000000_cam", "ep000001_cam"]
-    assert clips.loc["ep000001_cam", "label"] == "task 1"
+    assert clips.loc["ep000001_cam", "label"] == clips.loc["ep000001_cam", "class"] == "task 1"
+    assert clips.loc["ep000001_cam", "source_video"] == "episode000001"  # every camera of the episode
     assert list(clips["num_frames"]) == [10, 15]
     # The second episode starts at its own first frame (gray 0), not the first episode's tail.
     idx = [gray_index(f) for f in shards.frames("ep000001_cam")]
@@ -138,3 +139,84 @@ def test_manifest_schema(ssv2_root, tmp_path):
         assert col in df.columns
     assert (df["duration_s"] == df["num_frames"] / df["fps"]).all()
     assert (df["height"] == 32).all() and (df["width"] == 43).all()  # 64x48 source, short side 32
+
+
+def test_ssv2_class_from_template_with_published_file_names(tmp_path):
+    """The published release: something-something-v2-{train,validation,test,labels}.json at the root; class is
+    the template without brackets (labels.json's keys), the test split has ids only."""
+    root = tmp_path / "ssv2"
+    for i in (10, 11, 12):
+        write_video(root / "20bn-something-something-v2" / f"{i}.webm", 12, 12.0, codec="libvpx-vp9")
+    classes = {"Pushing something from left to right": "0", "Putting something on a surface": "1"}
+    (root / "something-something-v2-labels.json").write_text(json.dumps(classes))
+    (root / "something-something-v2-train.json").write_text(json.dumps([
+        {"id": "10", "label": "pushing a red cup from left to right", "template": "Pushing [something] from left to right",
+         "placeholders": ["a red cup"]},
+        {"id": "11", "label": "putting a pen on a table", "template": "Putting [something] on a surface",
+         "placeholders": ["a pen"]}]))  # fmt: skip
+    (root / "something-something-v2-test.json").write_text(json.dumps([{"id": "12"}]))
+    _, shards, rejects = shard("ssv2", root, tmp_path / "out")
+    clips = shards.clips.set_index("clip_id")
+    assert not rejects
+    assert clips.loc["10", "class"] == "Pushing something from left to right"
+    assert clips.loc["10", "label"] == "pushing a red cup from left to right"  # the caption stays the label
+    assert clips.loc["11", "class_index"] == 1
+    assert clips.loc["12", "split"] == "test" and clips.loc["12", "class"] == ""  # unlabelled
+    assert clips.loc["10", "source_video"] == "10"
+
+
+def test_ssv2_labels_folder_and_demo_class_key(ssv2_root, tmp_path):
+    _, shards, _ = shard("ssv2", ssv2_root, tmp_path / "out")
+    clips = shards.clips.set_index("clip_id")
+    assert clips.loc["1", "class"] == clips.loc["2", "class"] == "Pushing something"  # two captions, one class
+    # vidreward's demo renderer writes the task as the class and the episode as the source video.
+    labels = json.loads((ssv2_root / "labels" / "train.json").read_text())
+    labels[0].update({"class": "push-v3", "source_video": "push-s0-e000"})
+    (ssv2_root / "labels" / "train.json").write_text(json.dumps(labels))
+    spec = next(c for c in iter_clips("ssv2", ssv2_root) if c.clip_id == "1")
+    assert (spec.class_name, spec.source_video) == ("push-v3", "push-s0-e000")
+
+
+def test_epic_class_is_verb_and_noun_class(tmp_path):
+    root = tmp_path / "epic"
+    write_video(root / "P02" / "videos" / "P02_03.MP4", 50, 50.0)
+    cols = "narration_id,participant_id,video_id,narration_timestamp,start_timestamp,stop_timestamp,start_frame,stop_frame,narration,verb,verb_class,noun,noun_class,all_nouns,all_noun_classes"
+    rows = ["P02_03_0,P02,P02_03,00:00:00.10,00:00:00.10,00:00:00.50,5,25,open the tap,open,3,tap,7,['tap'],[7]",
+            "P02_03_1,P02,P02_03,00:00:00.30,00:00:00.30,00:00:00.90,15,45,turn on tap,turn-on,3,tap,7,['tap'],[7]"]  # fmt: skip
+    (root / "EPIC_100_validation.csv").write_text(cols + "\n" + "\n".join(rows) + "\n")
+    _, shards, _ = shard("epic", root, tmp_path / "out")
+    clips = shards.clips.set_index("clip_id")
+    assert list(clips["class"]) == ["3:7", "3:7"]  # different narrations, one class
+    assert clips.loc["P02_03_1", "verb_class"] == 3 and clips.loc["P02_03_1", "noun_class"] == 7
+    assert set(clips["source_video"]) == {"P02_03"}  # overlapping segments of one video
+    assert set(clips["split"]) == {"validation"}
+
+
+def test_ego4d_published_annotation_path_and_structured_class(tmp_path):
+    root = tmp_path / "ego4d"
+    write_video(root / "v2" / "full_scale" / "vid-c.mp4", 60, 10.0)
+    box = lambda noun: {"frames": [{"frame_type": "pre_frame", "boxes": [
+        {"object_type": "left_hand"}, {"object_type": "object_of_change", "structured_noun": noun}]}]}  # fmt: skip
+    acts = [{"uid": "a0", "start_sec": 0.0, "end_sec": 3.0, "narration_text": "#C C cuts the onion",
+             "structured_verb": "cut_(slice,_chop)", "is_valid_action": True, **box("onion")},
+            {"uid": "a1", "start_sec": 1.5, "end_sec": 4.5, "narration_text": "#C C slices an onion",
+             "structured_verb": "cut_(slice,_chop)", "is_valid_action": True, **box("onion")},
+            {"uid": "a2", "start_sec": 2.0, "end_sec": 5.0, "narration_text": "#C C looks around",
+             "is_valid_action": True, "is_invalid_annotation": True}]  # fmt: skip
+    ann = {"videos": [{"video_uid": "vid-c", "annotated_intervals": [{"clip_uid": "c9", "narrated_actions": acts}]}]}
+    (root / "v2" / "annotations").mkdir(parents=True)
+    (root / "v2" / "annotations" / "fho_main.json").write_text(json.dumps(ann))
+    _, shards, rejects = shard("ego4d", root, tmp_path / "out")
+    clips = shards.clips.set_index("clip_id")
+    assert list(clips.index) == ["vid-c_a0", "vid-c_a1"]
+    assert set(clips["class"]) == {"cut_(slice,_chop):onion"}
+    assert set(clips["source_video"]) == {"vid-c"}
+    assert [r["clip_id"] for r in rejects] == ["vid-c_a2"]
+
+
+def test_folder_class_and_source(tmp_path):
+    root = tmp_path / "vids"
+    write_video(root / "pour" / "a.mp4", 10, 10.0)
+    _, shards, _ = shard("folder", root, tmp_path / "out")
+    row = shards.clips.iloc[0]
+    assert row["class"] == "pour" and row["source_video"].endswith("pour/a.mp4")

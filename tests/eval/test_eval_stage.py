@@ -31,7 +31,14 @@ def test_eval_end_to_end(trained, capsys):
     assert set(m["models"]) == expected
     for v in m["models"].values():
         assert v["n_clips"] == 6 and v["n_counterfactuals"] == 6 * (2 + 1)  # one same-label peer each
+        assert v["n_other_goal_pairs"] == 6
         assert -1 <= v["voc"] <= 1 and 0 <= v["cf_auroc"] <= 1 and 0 <= v["misorder_rate"] <= 1
+        for key in ("voc", "voc_other_goal", "cf_auroc", "cf_auroc_same_label", "misorder_rate"):
+            lo, hi = v[f"{key}_ci"]
+            assert lo <= v[key] + 1e-9 and v[key] <= hi + 1e-9
+    # Evaluating the validation split: the clips best.pt was picked on, and the report says so.
+    assert m["selection_overlap_clips"] == 6 and any("selected on" in n for n in m["notes"])
+    assert "WARNING" in (out / "report.md").read_text()
     assert m["split"] == "val" and set(m["by_task"]) == {"a", "b", "c"}
     # The pixel baseline: brightness ramps make it order frames well.
     assert m["models"]["pixel"]["voc"] > 0.9
@@ -53,12 +60,14 @@ def test_rrd_holds_frames_and_curves(trained):
     clip = "clip06"  # first validation clip, sorted by id
     assert f"/clips/{clip}/frame" in entities
     assert f"/clips/{clip}/reward/hold_r/true_goal" in entities
-    assert f"/clips/{clip}/reward/pixel/counterfactual_0" in entities
+    assert f"/clips/{clip}/reward/pixel/other_task_0" in entities
+    assert f"/clips/{clip}/reward/pixel/same_task_0" in entities
     table = rec.view(index="frame", contents=f"/clips/{clip}/reward/pixel/true_goal").select().read_all().to_pandas()
-    logged = np.array([v[0] for v in table.iloc[:, -1]])
+    col = next(c for c in table.columns if c.endswith("Scalars:scalars"))
+    logged = np.array([v[0] for v in table[col]])
     from vidreward.eval.baselines import PixelDistance
 
-    expected = PixelDistance(64).reward(clips[clip], clips[clip][-1])
+    expected = PixelDistance(16).reward(clips[clip], clips[clip][-1])  # the run's resolution
     assert len(logged) == 10
     np.testing.assert_allclose(logged, expected, atol=0.02)  # JPEG round trip in the shards
     assert logged[-1] == pytest.approx(0.0, abs=1e-6)  # the goal frame itself
@@ -88,3 +97,110 @@ def test_holdout_labels_evaluates_only_those(trained):
                  "--holdout-labels", "a", "--models", "ranking", "--baselines", "pixel"]) == 0  # fmt: skip
     m = json.loads((out / "metrics.json").read_text())
     assert m["models"]["ranking"]["n_clips"] == 4 and set(m["by_task"]) == {"a"}
+
+
+def test_rrd_blueprint_opens_on_frame_timeline_with_a_panel_per_model(trained):
+    import rerun as rr
+
+    from vidreward.eval.evaluate import EvalConfig, evaluate
+    from vidreward.eval.report import write_rrd
+
+    root, shards, _ = trained
+    result = evaluate(EvalConfig(run=root / "run", shards=shards, output=root / "bp", models=["hold_r", "ranking"],
+                                 baselines=["pixel"], counterfactuals=1))  # fmt: skip
+    (root / "bp").mkdir()
+    write_rrd(root / "bp" / "r.rrd", result, 1)
+    import rerun.dataframe as rdf
+
+    rec = rdf.load_recording(str(root / "bp" / "r.rrd"))
+    names = {c.entity_path for c in rec.schema().component_columns() if c.component.endswith("names")}
+    assert "/clips/clip06/reward/hold_r/true_goal" in names  # every series carries a model-qualified name
+    assert rr.__version__.startswith("0.26")
+
+
+def test_mixed_resolutions_and_portrait_clips(tmp_path):
+    """Real data mixes sizes and aspect ratios: eval resizes every clip to the run's resolution first."""
+    rng = np.random.default_rng(3)
+    sizes = [(16, 16), (20, 36), (40, 24)]  # square, landscape, portrait (H, W)
+    clips, labels, splits = {}, {}, {}
+    for i in range(9):
+        h, w = sizes[i % 3]
+        ramp = np.linspace(20, 230, 8)[:, None, None, None]
+        clips[f"m{i}"] = np.clip(ramp + rng.normal(0, 3, (8, h, w, 3)), 0, 255).astype(np.uint8)
+        labels[f"m{i}"], splits[f"m{i}"] = "ab"[i % 2], "validation" if i >= 5 else "train"
+    shards = write_frame_shards(tmp_path / "shards", clips, labels, splits)
+    run_train(TrainConfig(shards=shards, output=tmp_path / "run", models=["hold_r"], steps=4, val_every=2,
+                          resolution=16, groups=4, frames_per_group=4, num_workers=0, threads=1))  # fmt: skip
+    out = tmp_path / "out"
+    assert main(["eval", "--run", str(tmp_path / "run"), "--shards", str(shards), "--output", str(out), "--split",
+                 "all", "--counterfactuals", "1", "--rrd-clips", "3"]) == 0  # fmt: skip
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["resolution"] == 16 and m["models"]["hold_r"]["n_clips"] == 9
+    assert m["models"]["pixel"]["voc"] > 0.9
+
+
+def test_counterfactuals_never_share_the_source_video():
+    import pandas as pd
+
+    from vidreward.eval.evaluate import choose_counterfactuals
+
+    # Two views of each of 4 episodes of task a and 2 of task b; an unlabelled clip.
+    rows = [{"clip_id": f"{t}{e}-{v}", "class": t, "source_video": f"{t}{e}", "camera": v}
+            for t, n in (("a", 4), ("b", 2)) for e in range(n) for v in ("c0", "c1")]  # fmt: skip
+    rows.append({"clip_id": "u", "class": "", "source_video": "u", "camera": "c0"})
+    df = pd.DataFrame(rows)
+    for seed in range(5):
+        for i, (other, same) in enumerate(choose_counterfactuals(df, 3, seed)):
+            src, cls = df.loc[i, "source_video"], df.loc[i, "class"]
+            if cls == "":
+                assert other == [] and same == []
+                continue
+            assert all(df.loc[j, "source_video"] != src for j in other + same)
+            assert all(df.loc[j, "class"] == cls for j in same) and all(df.loc[j, "class"] != cls for j in other)
+            assert all(df.loc[j, "class"] != "" for j in other)
+            assert all(df.loc[j, "camera"] == df.loc[i, "camera"] for j in same)  # same camera where possible
+            assert len(same) == (3 if cls == "a" else 1)
+
+
+def test_voc_other_goal_uses_another_episodes_last_frame(tmp_path):
+    """Each class has two episodes, so the other-episode goal is known: voc_other_goal is the VOC of the
+    pixel reward against that episode's last frame."""
+    from vidreward.datasets import FrameShards
+    from vidreward.eval.baselines import PixelDistance
+    from vidreward.eval.evaluate import EvalConfig, evaluate
+    from vidreward.eval.metrics import value_order_correlation
+
+    rng = np.random.default_rng(5)
+    clips, labels = {}, {}
+    for i in range(4):  # classes a, a, b, b; b runs dark-to-bright, a bright-to-dark
+        ramp = np.linspace(20, 230, 10)[:, None, None, None] * (1 if i >= 2 else -1) + (0 if i >= 2 else 250)
+        clips[f"e{i}"] = np.clip(ramp + rng.normal(0, 8, (10, 16, 16, 3)), 0, 255).astype(np.uint8)
+        labels[f"e{i}"] = "ab"[i // 2]
+    shards = write_frame_shards(tmp_path / "shards", clips, labels)
+    run_train(TrainConfig(shards=shards, output=tmp_path / "run", models=["hold_r"], steps=2, val_every=2,
+                          resolution=16, groups=2, frames_per_group=2, num_workers=0, threads=1))  # fmt: skip
+    res = evaluate(EvalConfig(run=tmp_path / "run", shards=shards, output=tmp_path / "o", split="all",
+                              models=["hold_r"], baselines=["pixel"], counterfactuals=1))  # fmt: skip
+    fs = FrameShards(shards)
+    peer = {"e0": "e1", "e1": "e0", "e2": "e3", "e3": "e2"}
+    expected = np.mean([value_order_correlation(PixelDistance(16).reward(fs.frames(c), fs.frames(peer[c])[-1]))
+                        for c in clips])  # fmt: skip
+    m = res["metrics"]["models"]["pixel"]
+    assert m["voc_other_goal"] == pytest.approx(expected) and m["n_other_goal_pairs"] == 4
+
+
+def test_unlabelled_split_is_voc_only(tmp_path):
+    from vidreward.eval.evaluate import EvalConfig, evaluate
+
+    clips = brightness_clips(4, 8, seed=2)
+    shards = write_frame_shards(tmp_path / "shards", clips, {c: "t" for c in clips},
+                                {c: "test" for c in clips}, columns={"class": {c: "" for c in clips}})  # fmt: skip
+    train = write_frame_shards(tmp_path / "train", brightness_clips(5, 8, seed=3))
+    run_train(TrainConfig(shards=train, output=tmp_path / "run", models=["hold_r"], steps=2, val_every=2,
+                          resolution=16, groups=2, frames_per_group=2, num_workers=0, threads=1))  # fmt: skip
+    res = evaluate(EvalConfig(run=tmp_path / "run", shards=shards, output=tmp_path / "o", split="test",
+                              models=["hold_r"], baselines=["pixel"]))  # fmt: skip
+    m = res["metrics"]["models"]["pixel"]
+    assert m["voc"] > 0.9 and np.isnan(m["cf_auroc"]) and m["n_counterfactuals"] == 0
+    assert any("voc only" in n for n in res["metrics"]["notes"])
+    assert res["metrics"]["selection_overlap_clips"] == 0

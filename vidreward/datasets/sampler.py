@@ -13,14 +13,18 @@ import numpy as np
 import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
-from vidreward.datasets.shards import FrameShards, clip_labels
+from vidreward.datasets.image import resize_frames
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources
 
 
 class ClipCache:
-    """Decoded frames per clip (``(T, H, W, 3) uint8``), least-recently-used eviction past ``max_clips``."""
+    """Decoded frames per clip (``(T, H, W, 3) uint8``), least-recently-used eviction past ``max_clips``.
 
-    def __init__(self, shards: FrameShards, max_clips: int = 100_000):
-        self.shards, self.max_clips = shards, max_clips
+    With ``size``, frames are resized to ``(T, size, size, 3)`` (``resize_frames``) so clips of different
+    resolutions and aspect ratios can share one batch."""
+
+    def __init__(self, shards: FrameShards, max_clips: int = 100_000, size: int | None = None):
+        self.shards, self.max_clips, self.size = shards, max_clips, size
         self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
         self.decoded = 0
 
@@ -29,6 +33,8 @@ class ClipCache:
             self._cache.move_to_end(clip_id)
             return self._cache[clip_id]
         frames = self.shards.frames(clip_id)
+        if self.size is not None:
+            frames = resize_frames(frames, self.size)
         self.decoded += 1
         self._cache[clip_id] = frames
         if len(self._cache) > self.max_clips:
@@ -39,13 +45,14 @@ class ClipCache:
 class ClipGroupSampler(IterableDataset):
     """Yields batches in the layout documented in ``vidreward.models.base`` (G groups x K frames).
 
-    ``hard_fraction`` of partner pairs share a label (different episode, same task): the counterfactual
-    goals that only object placement tells apart.
+    ``hard_fraction`` of partner pairs share a class (different source video, same task): the counterfactual
+    goals that only object placement tells apart. Partners never share a source video (two views of one
+    episode, overlapping windows of one Ego4D video): those would be negatives that show the same event.
     """
 
     def __init__(self, shards_root, clip_ids: list[str], groups: int = 16, frames_per_group: int = 8,
                  seed: int = 0, start_step: int = 0, rank: int = 0, hard_fraction: float = 0.5,
-                 pos_window_s: float = 0.2, max_cached_clips: int = 100_000):  # fmt: skip
+                 pos_window_s: float = 0.2, max_cached_clips: int = 100_000, size: int | None = None):  # fmt: skip
         if groups < 2 or groups % 2:
             raise ValueError(f"groups per batch must be even and >= 2, got {groups}")
         if frames_per_group < 2 or frames_per_group % 2:
@@ -55,19 +62,28 @@ class ClipGroupSampler(IterableDataset):
         self.root, self.clip_ids = shards_root, list(clip_ids)
         self.groups, self.k, self.seed, self.start_step, self.rank = groups, frames_per_group, seed, start_step, rank
         self.hard_fraction, self.pos_window_s, self.max_cached = hard_fraction, pos_window_s, max_cached_clips
+        self.size = size  # frames resized to size x size (the model's resolution) so any clips can batch
         shards = FrameShards(shards_root)
         rows = shards.clips.set_index("clip_id").loc[self.clip_ids]
-        self.labels = clip_labels(rows)
+        self.labels = clip_classes(rows)
+        self.sources = clip_sources(rows.reset_index())
         self.fps = rows["fps"].to_numpy(float)
-        by_label: dict[str, list[int]] = {}
-        for i, lab in enumerate(self.labels):
-            by_label.setdefault(lab, []).append(i)
-        self.by_label = {k: np.array(v) for k, v in by_label.items()}
+        if len(set(self.sources)) < 2:
+            raise ValueError("all training clips come from one source video; need at least 2 for negatives")
+        # Per clip: partner candidates from other source videos, all of them and those of the same class.
+        by_source = {src: np.flatnonzero(self.sources == src) for src in set(self.sources)}
+        idx = np.arange(len(self.clip_ids))
+        self.others, self.peers = [], []
+        for i in idx:
+            other = np.setdiff1d(idx, by_source[self.sources[i]], assume_unique=True)
+            self.others.append(other)
+            known = self.labels[i] != ""
+            self.peers.append(other[self.labels[other] == self.labels[i]] if known else other[:0])
         self._cache: ClipCache | None = None
 
     def cache(self) -> ClipCache:
         if self._cache is None:  # created lazily inside each worker process
-            self._cache = ClipCache(FrameShards(self.root), self.max_cached)
+            self._cache = ClipCache(FrameShards(self.root), self.max_cached, self.size)
         return self._cache
 
     def choose_clips(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -76,14 +92,11 @@ class ClipGroupSampler(IterableDataset):
         idx, same = [], []
         for _ in range(self.groups // 2):
             a = int(rng.integers(n))
-            peers = self.by_label[self.labels[a]]
-            if rng.random() < self.hard_fraction and len(peers) > 1:
-                b = int(rng.choice(peers[peers != a]))
-            else:
-                b = int(rng.integers(n - 1))
-                b += b >= a
+            peers = self.peers[a]
+            pool = peers if rng.random() < self.hard_fraction and len(peers) else self.others[a]
+            b = int(pool[rng.integers(len(pool))])
             idx += [a, b]
-            same += [self.labels[a] == self.labels[b]] * 2
+            same += [self.labels[a] == self.labels[b] != ""] * 2
         return np.array(idx), np.array(same)
 
     def batch(self, step: int) -> dict:

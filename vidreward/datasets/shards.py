@@ -24,9 +24,12 @@ import numpy as np
 import pandas as pd
 
 MANIFEST_COLUMNS = [
-    "clip_id", "source", "split", "label", "num_frames", "fps", "height", "width", "duration_s", "shard",
-    "source_path", "start_sec", "end_sec",
+    "clip_id", "source", "split", "label", "class", "source_video", "num_frames", "fps", "height", "width",
+    "duration_s", "shard", "source_path", "start_sec", "end_sec",
 ]  # fmt: skip
+# ``label``: the free-text caption or narration. ``class``: the dataset's own action class (SSv2 template,
+# EPIC verb_class:noun_class, Ego4D structured verb:noun, a demo's task); "" where the split has no labels.
+# ``source_video``: the recording a clip was cut from; clips sharing one are never each other's negatives.
 TOPIC_PREFIX = "/clip/"
 
 
@@ -140,10 +143,32 @@ def write_rejects(root: Path, rejects: list[dict]) -> None:
     write_atomic(root / "rejects.jsonl", ("\n".join(lines) + ("\n" if lines else "")).encode())
 
 
-def clip_labels(df: pd.DataFrame) -> np.ndarray:
-    """The label that defines "same task" for a manifest: ``task`` where every clip has one, else ``label``."""
-    col = "task" if "task" in df and df["task"].notna().all() else "label"
-    return df[col].astype(str).to_numpy()
+def _column(df: pd.DataFrame, col: str) -> np.ndarray | None:
+    if col not in df:
+        return None
+    values = df[col]
+    if values.isna().all():
+        return None
+    return values.fillna("").astype(str).to_numpy()
+
+
+def clip_classes(df: pd.DataFrame) -> np.ndarray:
+    """The class that defines "same task" per clip: the manifest's ``class`` column, or for manifests written
+    before it existed ``task`` where every clip has one, else ``label``. "" means unlabelled."""
+    for col in ("class", "task"):
+        values = _column(df, col)
+        if values is not None and (col == "class" or (values != "").all()):
+            return values
+    return df["label"].fillna("").astype(str).to_numpy()
+
+
+def clip_sources(df: pd.DataFrame) -> np.ndarray:
+    """The source video per clip (``source_video``; the clip itself where unknown). Two clips with the same
+    source video (overlapping Ego4D windows, EPIC segments of one video, two views of one demo episode) are
+    never used as each other's negatives or counterfactual goals."""
+    values = _column(df, "source_video")
+    ids = df["clip_id"].astype(str).to_numpy()
+    return ids if values is None else np.where(values == "", ids, values)
 
 
 class FrameShards:

@@ -36,6 +36,8 @@ class ClipSpec:
     end_sec: float | None = None
     extra: dict = field(default_factory=dict)  # carried into the manifest as columns (task, camera ...)
     error: str | None = None  # set when the annotation itself is unusable
+    class_name: str = ""  # the dataset's own action class (manifest column ``class``); "" when unlabelled
+    source_video: str = ""  # the recording the clip is cut from (default: ``source_path``)
 
 
 def _load_json(path: Path):
@@ -52,44 +54,90 @@ def _hash_split(key: str, val_fraction: float = 0.1) -> str:
     return "validation" if (zlib.crc32(key.encode()) % 1000) < val_fraction * 1000 else "train"
 
 
+SSV2_SPLITS = ("train", "validation", "test")
+
+
+def _ssv2_file(root: Path, name: str) -> Path | None:
+    """``labels/<name>.json`` or the published ``something-something-v2-<name>.json`` (at the root or in labels/)."""
+    for path in (root / "labels" / f"{name}.json", root / f"something-something-v2-{name}.json",
+                 root / "labels" / f"something-something-v2-{name}.json"):  # fmt: skip
+        if path.exists():
+            return path
+    return None
+
+
+def ssv2_class(template: str) -> str:
+    """SSv2's class of an entry: its template with the placeholder brackets removed (the keys of labels.json)."""
+    return " ".join(template.replace("[", "").replace("]", "").split())
+
+
 def ssv2(root: Path) -> Iterator[ClipSpec]:
     """Something-Something-v2: ``videos/<id>.webm`` (or ``20bn-something-something-v2/``) and
-    ``labels/{train,validation,test}.json`` (lists of ``{id, label, template, placeholders}``)."""
+    ``labels/{train,validation,test}.json`` (or ``something-something-v2-{train,validation,test}.json``): lists of
+    ``{id, label, template, placeholders}``. The class is the template without brackets, checked against
+    ``labels.json`` ({class: index}) where present; an entry's own ``class`` key (vidreward's demo renderer
+    writes the task) wins. ``test.json`` entries carry only ids: class "" (unlabelled)."""
     video_dir = next((root / d for d in ("videos", "20bn-something-something-v2") if (root / d).is_dir()), None)
     if video_dir is None:
         raise SourceError(f"no videos/ or 20bn-something-something-v2/ folder under {root}")
-    label_files = [root / "labels" / f"{s}.json" for s in ("train", "validation", "test")]
-    if not any(p.exists() for p in label_files):
+    label_files = {s: _ssv2_file(root, s) for s in SSV2_SPLITS}
+    if not any(label_files.values()):
         raise SourceError(f"no labels/train.json or labels/validation.json under {root}")
-    for path in label_files:
-        if not path.exists():
+    classes_path = _ssv2_file(root, "labels")
+    class_index = _load_json(classes_path) if classes_path else {}
+    for split, path in label_files.items():
+        if path is None:
             continue
         entries = _load_json(path)
         if not isinstance(entries, list):
             raise SourceError(f"{path}: expected a JSON list of entries")
         for i, entry in enumerate(entries):
             if not isinstance(entry, dict) or not str(entry.get("id", "")).strip():
-                yield ClipSpec(f"{path.stem}[{i}]", "ssv2", path.stem, "", str(path), error="entry without an id")
+                yield ClipSpec(f"{split}[{i}]", "ssv2", split, "", str(path), error="entry without an id")
                 continue
             vid = str(entry["id"])
-            known = {"id", "label", "template", "placeholders"}
+            known = {"id", "label", "template", "placeholders", "class", "source_video"}
             extra = {k: v for k, v in entry.items() if k not in known}
             extra["template"] = entry.get("template", "")
             extra["placeholders"] = json.dumps(entry.get("placeholders", []))
+            cls = str(entry.get("class") or ssv2_class(str(entry.get("template", ""))))
+            if cls in class_index:
+                extra["class_index"] = int(class_index[cls])
             yield ClipSpec(
                 clip_id=vid,
                 source="ssv2",
-                split=path.stem,
+                split=split,
                 label=str(entry.get("label", "")),
                 source_path=str(video_dir / f"{vid}.webm"),
                 extra=extra,
+                class_name=cls,
+                source_video=str(entry.get("source_video") or vid),
             )
 
 
+def _ego4d_class(act: dict) -> tuple[str, str]:
+    """(verb, noun) of a narrated action: its structured verb and the structured noun of its object of
+    change (the FHO taxonomy), "" where not annotated."""
+    verb = str(act.get("structured_verb") or "")
+    noun = ""
+    for frame in act.get("frames") or []:
+        for box in frame.get("boxes") or []:
+            if box.get("object_type") == "object_of_change" and box.get("structured_noun"):
+                noun = str(box["structured_noun"])
+                break
+        if noun:
+            break
+    return verb, noun
+
+
 def ego4d(root: Path) -> Iterator[ClipSpec]:
-    """Ego4D FHO: ``fho_main.json`` and canonical videos ``v2/full_scale/<video_uid>.mp4`` (or clips
-    ``v2/clips/<clip_uid>.mp4``, then the ``clip_*_sec`` fields are used). One clip per narrated action."""
-    ann = _load_json(root / "fho_main.json")
+    """Ego4D FHO: ``v2/annotations/fho_main.json`` (or ``fho_main.json`` at the root) and canonical videos
+    ``v2/full_scale/<video_uid>.mp4`` (or clips ``v2/clips/<clip_uid>.mp4``, then the ``clip_*_sec`` fields
+    are used). One clip per narrated action; actions marked invalid or rejected become rejects. The class is
+    ``structured_verb:structured_noun`` where annotated (else the narration); the source video is the
+    ``video_uid`` (narrated windows of one video overlap)."""
+    ann_path = root / "v2" / "annotations" / "fho_main.json"
+    ann = _load_json(ann_path if ann_path.exists() else root / "fho_main.json")
     full, clips = root / "v2" / "full_scale", root / "v2" / "clips"
     for video in ann.get("videos", []):
         vuid = video.get("video_uid", "")
@@ -100,9 +148,11 @@ def ego4d(root: Path) -> Iterator[ClipSpec]:
             for i, act in enumerate(interval.get("narrated_actions", [])):
                 clip_id = f"{vuid}_{act.get('uid', i)}"
                 text = act.get("narration_text", "") or ""
-                extra = {"video_uid": vuid, "clip_uid": cuid or ""}
+                verb, noun = _ego4d_class(act)
+                extra = {"video_uid": vuid, "clip_uid": cuid or "", "verb": verb, "noun": noun}
+                cls = f"{verb}:{noun}" if verb else " ".join(text.removeprefix("#C C ").split())
                 path = str(clips / f"{cuid}.mp4") if use_clip else str(full / f"{vuid}.mp4")
-                if act.get("is_rejected") or not act.get("is_valid_action", False):
+                if act.get("is_rejected") or act.get("is_invalid_annotation") or not act.get("is_valid_action", False):
                     yield ClipSpec(clip_id, "ego4d", split, text, path, error="invalid or rejected action")
                     continue
                 key = ("clip_start_sec", "clip_end_sec") if use_clip else ("start_sec", "end_sec")
@@ -110,7 +160,8 @@ def ego4d(root: Path) -> Iterator[ClipSpec]:
                 if start is None or end is None or not end > start:
                     yield ClipSpec(clip_id, "ego4d", split, text, path, error=f"bad action times {start}..{end}")
                     continue
-                yield ClipSpec(clip_id, "ego4d", split, text, path, float(start), float(end), extra)
+                yield ClipSpec(clip_id, "ego4d", split, text, path, float(start), float(end), extra,
+                               class_name=cls, source_video=vuid)  # fmt: skip
 
 
 def parse_timestamp(ts: str) -> float:
@@ -120,7 +171,8 @@ def parse_timestamp(ts: str) -> float:
 
 
 def epic(root: Path) -> Iterator[ClipSpec]:
-    """EPIC-KITCHENS-100: ``EPIC_100_{train,validation}.csv`` and ``<participant_id>/videos/<video_id>.MP4``."""
+    """EPIC-KITCHENS-100: ``EPIC_100_{train,validation}.csv`` and ``<participant_id>/videos/<video_id>.MP4``.
+    The class is ``verb_class:noun_class`` (both kept as columns); the source video is ``video_id``."""
     csvs = [root / f"EPIC_100_{s}.csv" for s in ("train", "validation")]
     if not any(p.exists() for p in csvs):
         raise SourceError(f"no EPIC_100_train.csv or EPIC_100_validation.csv under {root}")
@@ -134,6 +186,11 @@ def epic(root: Path) -> Iterator[ClipSpec]:
                 video = root / row.get("participant_id", "") / "videos" / f"{row.get('video_id', '')}.MP4"
                 text = row.get("narration", "")
                 extra = {k: row[k] for k in ("participant_id", "video_id", "verb", "noun") if k in row}
+                for k in ("verb_class", "noun_class"):
+                    if str(row.get(k, "")).strip():
+                        extra[k] = int(row[k])
+                cls = (f"{extra['verb_class']}:{extra['noun_class']}" if "verb_class" in extra and "noun_class" in extra
+                       else f"{row.get('verb', '')}:{row.get('noun', '')}")  # fmt: skip
                 try:
                     start = parse_timestamp(row["start_timestamp"])
                     end = parse_timestamp(row["stop_timestamp"])
@@ -144,7 +201,8 @@ def epic(root: Path) -> Iterator[ClipSpec]:
                         nid or f"{path.name}:{row}", "epic", split, text, str(video), error=f"bad timestamps: {err}"
                     )
                     continue
-                yield ClipSpec(nid, "epic", split, text, str(video), start, end, extra)
+                yield ClipSpec(nid, "epic", split, text, str(video), start, end, extra, class_name=cls,
+                               source_video=row.get("video_id", ""))  # fmt: skip
 
 
 def lerobot(root: Path) -> Iterator[ClipSpec]:
@@ -176,6 +234,8 @@ def lerobot(root: Path) -> Iterator[ClipSpec]:
                 start,
                 end,
                 {"episode_index": ep, "camera": cam, "task": task},
+                class_name=task,
+                source_video=f"episode{ep:06d}",  # every camera of an episode is one recording
             )
 
 
@@ -185,7 +245,7 @@ def folder(root: Path) -> Iterator[ClipSpec]:
         rel = path.relative_to(root)
         clip_id = str(rel.with_suffix("")).replace("/", "__")
         label = rel.parent.name if rel.parent != Path(".") else ""
-        yield ClipSpec(clip_id, "folder", _hash_split(clip_id), label, str(path))
+        yield ClipSpec(clip_id, "folder", _hash_split(clip_id), label, str(path), class_name=label)
 
 
 SOURCES: dict[str, Callable[[Path], Iterator[ClipSpec]]] = {

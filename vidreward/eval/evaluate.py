@@ -1,9 +1,11 @@
 """``vidreward eval``: true-goal versus counterfactual-goal reward curves for every held-out clip.
 
 For each clip (its last frame is the true goal) and each model: the reward at every frame with the true
-goal, with K counterfactual goals from clips of other labels/tasks, and with K hard counterfactual goals
-from other clips of the same label/task (another episode). Counterfactual goals come from the clips
-being evaluated, from the same camera where the manifest names cameras, chosen with ``--seed``.
+goal, with K counterfactual goals from clips of other classes, and with K hard counterfactual goals from
+other episodes of the same class (never the same source video). Counterfactual goals come from the clips
+being evaluated, from the same camera where the manifest names cameras, chosen with ``--seed``. Every
+clip is first resized to the run's resolution (``resize_frames``), so clips of any size and aspect ratio
+share one evaluation. Metrics, paired and with bootstrap intervals: ``vidreward/eval/metrics.py``.
 """
 
 from __future__ import annotations
@@ -17,9 +19,17 @@ import pandas as pd
 from tqdm import tqdm
 
 from vidreward.datasets.sampler import ClipCache
-from vidreward.datasets.shards import FrameShards, clip_labels
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources
 from vidreward.eval.baselines import BASELINES
-from vidreward.eval.metrics import auroc, cf_margin, mean_voc, misorder_rate
+from vidreward.eval.metrics import (
+    TAIL_FRACTION,
+    bootstrap_ci,
+    per_clip_margin,
+    per_clip_misorder,
+    per_clip_paired_auroc,
+    pooled_cf_auroc,
+    value_order_correlation,
+)
 
 log = logging.getLogger(__name__)
 
@@ -70,7 +80,7 @@ def select_clips(shards: FrameShards, cfg: EvalConfig) -> pd.DataFrame:
         df = df[df["split"] == "test"]
     if cfg.holdout_labels:
         mask = np.zeros(len(df), bool)
-        for col in ("label", "task"):
+        for col in ("label", "task", "class"):
             if col in df:
                 mask |= df[col].astype(str).isin(cfg.holdout_labels).to_numpy()
         df = df[mask]
@@ -82,24 +92,54 @@ def select_clips(shards: FrameShards, cfg: EvalConfig) -> pd.DataFrame:
 
 
 def choose_counterfactuals(df: pd.DataFrame, k: int, seed: int) -> list[tuple[list[int], list[int]]]:
-    """For each clip: (K indices of other-label clips, K indices of same-label other clips)."""
+    """For each clip: (K indices of clips of other classes, K indices of other clips of the same class).
+
+    Never a clip of the same source video (another view of the same episode, an overlapping window of the
+    same Ego4D video); the same camera where the manifest names cameras; nothing for an unlabelled clip.
+    The same-class goals are also the goals of ``voc_other_goal``: the last frame of another episode of the
+    task, as a policy's goal image would be."""
     rng = np.random.default_rng(seed)
-    labels = clip_labels(df)
-    cams = df["camera"].astype(str).to_numpy() if "camera" in df else np.array([""] * len(df))
-    episode_col = next((c for c in ("seed", "episode_index", "video_uid") if c in df), None)
-    episodes = df[episode_col].astype(str).to_numpy() if episode_col else df["clip_id"].astype(str).to_numpy()
+    classes, sources = clip_classes(df), clip_sources(df)
+    cams = df["camera"].fillna("").astype(str).to_numpy() if "camera" in df else np.array([""] * len(df))
     out = []
     idx = np.arange(len(df))
     for i in range(len(df)):
-        other = idx[(labels != labels[i])]
-        same = idx[(labels == labels[i]) & (episodes != episodes[i])]
+        if classes[i] == "":
+            out.append(([], []))
+            continue
+        usable = (sources != sources[i]) & (classes != "")
+        other = idx[usable & (classes != classes[i])]
+        same = idx[usable & (classes == classes[i])]
         picks = []
         for pool in (other, same):
             pref = pool[cams[pool] == cams[i]]
             pool = pref if len(pref) else pool
-            picks.append(list(rng.choice(pool, size=min(k, len(pool)), replace=False)) if len(pool) else [])
+            picks.append([int(j) for j in rng.choice(pool, size=min(k, len(pool)), replace=False)] if len(pool) else [])
         out.append((picks[0], picks[1]))
     return out
+
+
+def run_resolution(run: Path, default: int = 64) -> int:
+    """The input resolution the run's models were trained at (baselines are scored at the same one)."""
+    import yaml
+
+    for cfg_path in sorted(run.glob("*/config.yaml")):
+        meta = yaml.safe_load(cfg_path.read_text()) or {}
+        res = (meta.get("model_config") or {}).get("encoder", {}).get("resolution")
+        if res:
+            return int(res)
+    return default
+
+
+def selection_clips(run: Path) -> tuple[str | None, set[str]]:
+    """(manifest fingerprint, clip ids) the run's checkpoints were selected on."""
+    import yaml
+
+    for cfg_path in sorted(run.glob("*/config.yaml")):
+        meta = yaml.safe_load(cfg_path.read_text()) or {}
+        if "selection_clips" in meta:
+            return meta.get("manifest_fingerprint"), set(meta["selection_clips"])
+    return None, set()
 
 
 def load_models(cfg: EvalConfig, resolution: int) -> dict:
@@ -119,32 +159,47 @@ def load_models(cfg: EvalConfig, resolution: int) -> dict:
     return models
 
 
-def score_clip(model, frames: np.ndarray, goals: list[np.ndarray]) -> np.ndarray:
-    """(len(goals), T) rewards of ``frames`` against each goal, in one batched call."""
+def score_clip(model, frames: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(len(goals), T) rewards of ``frames`` (T, S, S, 3) against each goal (G, S, S, 3), in one batched call."""
     if hasattr(model, "reward_matrix"):
-        return model.reward_matrix(frames, np.stack(goals))
+        return model.reward_matrix(frames, goals)
     t = len(frames)
     tiled = np.concatenate([frames] * len(goals))
-    goal_batch = np.repeat(np.stack(goals), t, axis=0)
+    goal_batch = np.repeat(goals, t, axis=0)
     return model.reward(tiled, goal_batch).reshape(len(goals), t)
 
 
+def _stat(values, weights=None) -> tuple[float, list[float]]:
+    v = np.asarray(values, float)
+    w = np.ones_like(v) if weights is None else np.asarray(weights, float)
+    ok = ~np.isnan(v) & (w > 0)
+    value = float((v[ok] * w[ok]).sum() / w[ok].sum()) if ok.any() else float("nan")
+    return value, bootstrap_ci(v, w)
+
+
 def metrics_for(curves: list[dict]) -> dict:
+    """Metrics of one model over clips; each with a 95 % bootstrap interval over clips in ``<name>_ci``.
+    Definitions: ``vidreward/eval/metrics.py``."""
     true = [c["true"] for c in curves]
     cf = [list(c["cf"]) for c in curves]
     hard = [list(c["hard"]) for c in curves]
-    pos = np.array([t.mean() for t in true])
-    neg = np.array([x.mean() for cs in cf for x in cs])
-    hneg = np.array([x.mean() for cs in hard for x in cs])
-    return {
-        "voc": mean_voc(true),
-        "cf_auroc": auroc(pos, neg),
-        "cf_auroc_same_label": auroc(pos, hneg),
-        "cf_margin": cf_margin(true, cf),
-        "misorder_rate": misorder_rate(true),
-        "n_clips": len(true),
-        "n_counterfactuals": int(len(neg) + len(hneg)),
+    scale = (float(np.std(np.concatenate(true))) if true else 0.0) or 1.0
+    misorder = [per_clip_misorder(t) for t in true]
+    per_clip = {
+        "voc": ([value_order_correlation(t) for t in true], None),
+        "voc_other_goal": ([np.mean([value_order_correlation(h) for h in hs]) if hs else np.nan for hs in hard], None),
+        "cf_auroc": ([per_clip_paired_auroc(t, c) for t, c in zip(true, cf)], None),
+        "cf_auroc_same_label": ([per_clip_paired_auroc(t, h) for t, h in zip(true, hard)], None),
+        "cf_margin": ([per_clip_margin(t, c) / scale for t, c in zip(true, cf)], None),
+        "misorder_rate": ([m / n if n else np.nan for m, n in misorder], [n for _, n in misorder]),
     }
+    out: dict = {}
+    for key, (values, weights) in per_clip.items():
+        out[key], out[f"{key}_ci"] = _stat(values, weights)
+    out["cf_auroc_pooled"] = pooled_cf_auroc(true, cf)
+    out.update({"n_clips": len(true), "n_counterfactuals": int(sum(len(c) + len(h) for c, h in zip(cf, hard))),
+                "n_other_goal_pairs": int(sum(len(h) for h in hard))})  # fmt: skip
+    return out
 
 
 def evaluate(cfg: EvalConfig) -> dict:
@@ -152,16 +207,28 @@ def evaluate(cfg: EvalConfig) -> dict:
         raise FileNotFoundError(f"no manifest.parquet in {cfg.shards} (run `vidreward shards` first)")
     shards = FrameShards(cfg.shards)
     df = select_clips(shards, cfg)
-    resolution = 64
+    resolution = run_resolution(cfg.run)
     models = load_models(cfg, resolution)
-    cache = ClipCache(shards)
+    cache = ClipCache(shards, size=resolution)  # every clip at the models' resolution: any sizes can batch
     cfs = choose_counterfactuals(df, cfg.counterfactuals, cfg.seed)
+    notes = [f"counterfactual metrics leave out the last {TAIL_FRACTION:.0%} of each clip (at least one frame): "
+             "the goal frame and its near-copies"]  # fmt: skip
+    fingerprint, selected = selection_clips(cfg.run)
+    overlap = int(df["clip_id"].isin(selected).sum()) if fingerprint == shards.fingerprint() else 0
+    if overlap:
+        msg = (f"{overlap} of {len(df)} evaluated clips are the clips best.pt was selected on: these numbers are "
+               "optimistic; report a test split or held-out shards")  # fmt: skip
+        log.warning(msg)
+        notes.append("WARNING: " + msg)
+    unlabelled = int((clip_classes(df) == "").sum())
+    if unlabelled:
+        notes.append(f"{unlabelled} clips have no class (an unlabelled split): evaluated for voc only")
     curves: dict[str, list[dict]] = {m: [] for m in models}
     bar = tqdm(total=len(df) * len(models), desc="eval", unit="clip", dynamic_ncols=True)
     for i, row in df.iterrows():
         frames = cache(row["clip_id"])
         other, same = cfs[i]
-        goals = [frames[-1]] + [cache(df.loc[j, "clip_id"])[-1] for j in other + same]
+        goals = np.stack([frames[-1]] + [cache(df.loc[j, "clip_id"])[-1] for j in other + same])
         for name, model in models.items():
             r = score_clip(model, frames, goals)
             curves[name].append({"clip_id": row["clip_id"], "true": r[0], "cf": r[1 : 1 + len(other)],
@@ -170,17 +237,17 @@ def evaluate(cfg: EvalConfig) -> dict:
             bar.update(1)
     bar.close()
     result = {"models": {m: metrics_for(c) for m, c in curves.items()}, "split": cfg.split,
-              "run": str(cfg.run), "shards": str(cfg.shards), "seed": cfg.seed,
-              "counterfactuals_per_kind": cfg.counterfactuals}  # fmt: skip
-    # Breakdowns by camera, by task, and by whether the task was seen in training.
+              "run": str(cfg.run), "shards": str(cfg.shards), "seed": cfg.seed, "resolution": resolution,
+              "counterfactuals_per_kind": cfg.counterfactuals, "goal_tail_fraction": TAIL_FRACTION,
+              "selection_overlap_clips": overlap, "notes": notes}  # fmt: skip
+    # Breakdowns by camera, by class, and by whether the class was seen in training.
     groups = {}
     if "camera" in df:
-        groups["by_camera"] = df["camera"].astype(str).to_numpy()
-    if "task" in df:
-        groups["by_task"] = df["task"].astype(str).to_numpy()
+        groups["by_camera"] = df["camera"].fillna("").astype(str).to_numpy()
+    groups["by_task"] = clip_classes(df)
     seen = trained_labels(cfg.run)
     if seen is not None:
-        groups["by_seen_task"] = np.where(np.isin(clip_labels(df), list(seen)), "seen", "unseen")
+        groups["by_seen_task"] = np.where(np.isin(clip_classes(df), list(seen)), "seen", "unseen")
         if "by_camera" in groups:  # e.g. "seen/corner2": trained tasks from an unseen view
             groups["by_seen_task_camera"] = np.char.add(np.char.add(groups["by_seen_task"].astype(str), "/"),
                                                         groups["by_camera"].astype(str))  # fmt: skip
@@ -205,5 +272,5 @@ def trained_labels(run: Path) -> set[str] | None:
         if (shards / "manifest.parquet").exists():  # older runs: recompute from the training manifest
             df = pd.read_parquet(shards / "manifest.parquet")
             hold = set(meta["train"].get("holdout_labels") or [])
-            return {lab for lab in clip_labels(df) if lab not in hold}
+            return {lab for lab in clip_classes(df) if lab not in hold}
     return None

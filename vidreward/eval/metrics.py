@@ -1,9 +1,19 @@
-"""Reward-quality metrics. Each takes plain arrays, so training validation and the eval stage share them."""
+"""Reward-quality metrics. Each takes plain arrays, so training validation and the eval stage share them.
+
+Every clip-level metric is a weighted mean of per-clip values (``per_clip_*`` below), so one bootstrap over
+clips (``bootstrap_ci``) gives each a 95 % interval. Counterfactual metrics leave out the last frames of a
+clip (``goal_tail``): the true-goal curve ends on the goal frame itself and its near-copies, where any
+distance-like reward wins for free.
+"""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.stats import rankdata, spearmanr
+
+TAIL_FRACTION = 0.1  # the final 10 % of a clip (at least one frame) is left out of counterfactual metrics
 
 
 def value_order_correlation(rewards: np.ndarray) -> float:
@@ -34,22 +44,89 @@ def auroc(positive: np.ndarray, negative: np.ndarray) -> float:
     return float(u / (pos.size * neg.size))
 
 
-def cf_margin(true_curves: list[np.ndarray], cf_curves: list[list[np.ndarray]]) -> float:
-    """Mean over clips of (mean true-goal reward - mean counterfactual reward), in units of the standard
-    deviation of the true-goal rewards (pooled over all clips) so models on different scales compare."""
-    if not true_curves:
+def goal_tail(n_frames: int, fraction: float = TAIL_FRACTION) -> int:
+    """Number of final frames left out of counterfactual metrics: ``max(1, ceil(fraction * T))``."""
+    return max(1, math.ceil(fraction * n_frames))
+
+
+def per_clip_paired_auroc(true: np.ndarray, cfs: list[np.ndarray], fraction: float = TAIL_FRACTION) -> float:
+    """Paired counterfactual AUROC of one clip.
+
+    For every frame ``s`` outside the goal tail and every counterfactual goal ``g'``: 1 if
+    ``r(s, g_true) > r(s, g')``, 0.5 if equal, 0 otherwise; averaged over frames and goals. The same frame is
+    scored under two goals, so anything that depends only on the clip (its length, its scale, its camera)
+    cancels. NaN when the clip has no counterfactuals or no frame outside the tail.
+    """
+    true = np.asarray(true, float)
+    keep = len(true) - goal_tail(len(true), fraction)
+    if not cfs or keep < 1:
         return float("nan")
-    scale = np.std(np.concatenate(true_curves)) or 1.0
-    diffs = [np.mean(t) - np.mean([np.mean(c) for c in cfs]) for t, cfs in zip(true_curves, cf_curves) if cfs]
-    return float(np.mean(diffs) / scale) if diffs else float("nan")
+    t = true[:keep]
+    c = np.stack([np.asarray(x, float)[:keep] for x in cfs])
+    return float(np.mean((t > c) + 0.5 * (t == c)))
+
+
+def per_clip_margin(true: np.ndarray, cfs: list[np.ndarray], fraction: float = TAIL_FRACTION) -> float:
+    """Mean over frames outside the goal tail of ``r(s, g_true) - mean_g' r(s, g')`` (unscaled)."""
+    true = np.asarray(true, float)
+    keep = len(true) - goal_tail(len(true), fraction)
+    if not cfs or keep < 1:
+        return float("nan")
+    return float(np.mean(true[:keep] - np.mean([np.asarray(x, float)[:keep] for x in cfs], axis=0)))
+
+
+def per_clip_misorder(curve: np.ndarray) -> tuple[float, int]:
+    """(misordered consecutive pairs, pairs) of a true-goal curve: a decrease counts 1, a tie 0.5, so a flat
+    curve scores 0.5, like chance (HOLD's misclassification rate of temporal order, Alakuijala et al. Sec. 4)."""
+    d = np.diff(np.asarray(curve, float))
+    return float((d < 0).sum() + 0.5 * (d == 0).sum()), int(d.size)
 
 
 def misorder_rate(curves: list[np.ndarray]) -> float:
-    """Fraction of consecutive frame pairs whose reward decreases along the true-goal curve (HOLD's
-    misclassification rate of temporal order, Alakuijala et al. Sec. 4)."""
-    dec = tot = 0
-    for c in curves:
-        d = np.diff(np.asarray(c, float))
-        dec += int((d < 0).sum())
-        tot += d.size
-    return float(dec / tot) if tot else float("nan")
+    """Misordered consecutive pairs over all pairs of all clips (ties half; see ``per_clip_misorder``)."""
+    counts = [per_clip_misorder(c) for c in curves]
+    tot = sum(n for _, n in counts)
+    return float(sum(m for m, _ in counts) / tot) if tot else float("nan")
+
+
+def paired_cf_auroc(true_curves: list[np.ndarray], cf_curves: list[list[np.ndarray]]) -> float:
+    """Mean over clips of ``per_clip_paired_auroc`` (clips without counterfactuals are skipped)."""
+    vals = np.array([per_clip_paired_auroc(t, c) for t, c in zip(true_curves, cf_curves)])
+    vals = vals[~np.isnan(vals)]
+    return float(vals.mean()) if vals.size else float("nan")
+
+
+def cf_margin(true_curves: list[np.ndarray], cf_curves: list[list[np.ndarray]]) -> float:
+    """Mean over clips of ``per_clip_margin``, in units of the standard deviation of the true-goal rewards
+    (pooled over all clips) so models on different scales compare."""
+    if not true_curves:
+        return float("nan")
+    scale = np.std(np.concatenate(true_curves)) or 1.0
+    diffs = np.array([per_clip_margin(t, c) for t, c in zip(true_curves, cf_curves)])
+    diffs = diffs[~np.isnan(diffs)]
+    return float(diffs.mean() / scale) if diffs.size else float("nan")
+
+
+def pooled_cf_auroc(true_curves: list[np.ndarray], cf_curves: list[list[np.ndarray]]) -> float:
+    """The unpaired AUROC earlier versions reported as ``cf_auroc``: one mean true-goal reward per clip
+    against one mean per (clip, counterfactual goal), pooled over clips. Differences of scale between clips
+    decide it as much as the goal does; kept only to compare with old reports."""
+    pos = np.array([np.mean(t) for t, c in zip(true_curves, cf_curves) if c])
+    neg = np.array([np.mean(x) for c in cf_curves for x in c])
+    return auroc(pos, neg)
+
+
+def bootstrap_ci(values: np.ndarray, weights: np.ndarray | None = None, n_boot: int = 1000, seed: int = 0,
+                 level: float = 0.95) -> list[float]:  # fmt: skip
+    """Percentile bootstrap interval of the weighted mean ``sum(v w) / sum(w)``, resampling clips."""
+    v = np.asarray(values, float)
+    w = np.ones_like(v) if weights is None else np.asarray(weights, float)
+    ok = ~np.isnan(v) & (w > 0)
+    v, w = v[ok], w[ok]
+    if v.size == 0:
+        return [float("nan"), float("nan")]
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, v.size, size=(n_boot, v.size))
+    stats = (v[idx] * w[idx]).sum(1) / w[idx].sum(1)
+    lo, hi = np.quantile(stats, [(1 - level) / 2, (1 + level) / 2])
+    return [float(lo), float(hi)]

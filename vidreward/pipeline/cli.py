@@ -53,6 +53,8 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--camera-jitter", type=float, default=0.0, help="max random camera perturbation (degrees)")
     p.add_argument("--size", type=int, default=128, help="frame size in pixels (square)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="share of episodes in validation.json")
+    p.add_argument("--test-fraction", type=float, default=0.0,
+                   help="share of episodes in test.json (never used to pick a checkpoint)")  # fmt: skip
     p.add_argument("--workers", type=int, default=1, help="parallel render processes")
     p.add_argument("--lerobot", type=Path, default=None, help="also write a LeRobot v3.0 dataset here")
     p.add_argument("--output", type=Path, required=True)
@@ -62,8 +64,8 @@ def _render_demos(p: argparse.ArgumentParser):
 
         cfg = RenderConfig(
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
-            camera_jitter=a.camera_jitter, size=a.size, val_fraction=a.val_fraction, workers=a.workers,
-            lerobot=a.lerobot,
+            camera_jitter=a.camera_jitter, size=a.size, val_fraction=a.val_fraction,
+            test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip
         _check_writable(cfg.output)
         records = run_render(cfg)

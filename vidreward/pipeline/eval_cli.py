@@ -35,9 +35,12 @@ def _eval(p):
         _check_writable(cfg.output)
         result = evaluate(cfg)
         write_outputs(cfg.output, result, cfg.rrd_clips, cfg.plot_clips)
+        fmt = lambda v: "  n/a" if v is None else f"{v:.3f}"
         for name, m in result["metrics"]["models"].items():
-            print(f"eval: {name:15s} voc {m['voc']:+.3f}  cf_auroc {m['cf_auroc']:.3f}  "
-                  f"same-label {m['cf_auroc_same_label']:.3f}  misorder {m['misorder_rate']:.3f}")  # fmt: skip
+            print(f"eval: {name:15s} voc {fmt(m['voc'])}  voc_other_goal {fmt(m['voc_other_goal'])}  cf_auroc "
+                  f"{fmt(m['cf_auroc'])}  same-task {fmt(m['cf_auroc_same_label'])}  misorder {fmt(m['misorder_rate'])}")
+        for note in result["metrics"]["notes"]:
+            print(f"eval: note: {note}")
         print(f"eval: {json.dumps(str(cfg.output / 'report.md'))[1:-1]}, rerun {cfg.output / 'reward_curves.rrd'}")
 
     return run

@@ -5,7 +5,8 @@ control step (80 Hz) is rendered offscreen from each camera. Only successful epi
 few steps after success. Output::
 
     DIR/videos/<id>.webm                 VP9, 80 fps, one per camera per episode
-    DIR/labels/{train,validation}.json   [{"id", "label", "template", "placeholders",
+    DIR/labels/{train,validation,test}.json
+                                         [{"id", "label", "template", "placeholders", "class", "source_video",
                                            "task", "camera", "seed", "episode", "jitter"}]
     DIR/.episodes/<task>-e<k>.json       per-episode record, so an interrupted run resumes
 
@@ -80,7 +81,8 @@ class RenderConfig:
     cameras: list[str] = field(default_factory=lambda: ["corner", "corner3"])  # one clip per camera
     camera_jitter: float = 0.0  # max random camera perturbation in degrees (see Jitter.sample)
     size: int = 128  # rendered frame size (square)
-    val_fraction: float = 0.2  # share of episodes per task listed in validation.json
+    val_fraction: float = 0.2  # share of episodes per task listed in validation.json (checkpoint selection)
+    test_fraction: float = 0.0  # share of episodes per task listed in test.json (reported, never selected on)
     tail_steps: int = 8  # steps kept after the first success
     max_steps: int = 500  # give up an episode after this many steps
     workers: int = 1
@@ -98,8 +100,10 @@ class RenderConfig:
             raise ValueError(f"unknown Meta-World task(s) or no expert policy: {', '.join(bad)}")
         if self.episodes < 1:
             raise ValueError("--episodes must be at least 1")
-        if not 0.0 <= self.val_fraction <= 1.0:
-            raise ValueError("--val-fraction must be in [0, 1]")
+        if not 0.0 <= self.val_fraction <= 1.0 or not 0.0 <= self.test_fraction <= 1.0:
+            raise ValueError("--val-fraction and --test-fraction must be in [0, 1]")
+        if self.val_fraction + self.test_fraction > 1.0 + 1e-9:
+            raise ValueError("--val-fraction + --test-fraction must not exceed 1")
         if self.size < 16:
             raise ValueError("--size must be at least 16")
         if self.workers < 1:
@@ -176,6 +180,7 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         write_webm(cfg.output / "videos" / f"{vid}.webm", frames[c], CONTROL_HZ)
         entries.append({
             "id": vid, "label": label, "template": template, "placeholders": placeholders,
+            "class": task, "source_video": f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}",
             "task": task, "camera": c, "seed": seed, "episode": episode, "jitter": cfg.camera_jitter,
         })  # fmt: skip
     record = {"task": task, "episode": episode, "seed": seed, "steps": len(actions), "success_at": success_at,
@@ -199,6 +204,15 @@ def _lerobot_episodes(records: list[dict], cfg: RenderConfig):
         yield {**{k: arr[k] for k in arr.files}, "task": task_text(rec["task"])[0]}
 
 
+def episode_split(episode: int, cfg: RenderConfig) -> str:
+    """The last ``test_fraction`` of each task's episodes are test, the ``val_fraction`` before them validation."""
+    n_test = int(round(cfg.test_fraction * cfg.episodes))
+    n_val = int(round(cfg.val_fraction * cfg.episodes))
+    if episode >= cfg.episodes - n_test:
+        return "test"
+    return "validation" if episode >= cfg.episodes - n_test - n_val else "train"
+
+
 def run_render(cfg: RenderConfig) -> list[dict]:
     (cfg.output / "labels").mkdir(parents=True, exist_ok=True)
     jobs = [(task, ep) for task in cfg.tasks for ep in range(cfg.episodes)]
@@ -206,11 +220,9 @@ def run_render(cfg: RenderConfig) -> list[dict]:
     records = []
     for rec in tqdm(ordered_map(fn, jobs, "local", cfg.workers), total=len(jobs), desc="render", unit="episode"):
         records.append(rec)
-    n_val = int(round(cfg.val_fraction * cfg.episodes))
-    splits: dict[str, list] = {"train": [], "validation": []}
+    splits: dict[str, list] = {"train": [], "validation": [], "test": []}
     for rec in records:
-        split = "validation" if rec["episode"] >= cfg.episodes - n_val else "train"
-        splits[split].extend(rec["entries"])
+        splits[episode_split(rec["episode"], cfg)].extend(rec["entries"])
     # Merge with entries other runs wrote into the same folder (e.g. other tasks or cameras).
     ours = {e["id"] for entries in splits.values() for e in entries}
     for split, entries in splits.items():

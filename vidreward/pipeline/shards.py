@@ -86,6 +86,7 @@ def process_clip(spec: ClipSpec, fps: float, size: int, quality: int, threads: i
     n, h, w = res.frames.shape[:3]
     row = {
         "clip_id": spec.clip_id, "source": spec.source, "split": spec.split, "label": spec.label,
+        "class": spec.class_name, "source_video": spec.source_video or spec.source_path,
         "num_frames": int(n), "fps": float(fps), "height": int(h), "width": int(w),
         "duration_s": float(n / fps), "source_path": spec.source_path,
         "start_sec": float(spec.start_sec), "end_sec": float(spec.end_sec) if spec.end_sec is not None else None,

@@ -28,8 +28,8 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
-from vidreward.datasets.shards import FrameShards, clip_labels
-from vidreward.eval.metrics import auroc, mean_voc
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources
+from vidreward.eval.metrics import mean_voc, paired_cf_auroc
 from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelConfig, build_model
 from vidreward.models.encoder import EncoderConfig
 
@@ -93,7 +93,7 @@ def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, se
     df = shards.clips
     keep = np.ones(len(df), bool)
     if holdout:
-        for col in ("label", "task"):
+        for col in ("label", "task", "class"):
             if col in df:
                 keep &= ~df[col].astype(str).isin(holdout).to_numpy()
     df = df[keep]
@@ -108,7 +108,7 @@ def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, se
             else set()
         )
         val_mask = df["clip_id"].isin(val_ids).to_numpy()
-        train_mask &= ~val_mask
+        train_mask = train_mask & ~val_mask
     return list(df.loc[train_mask, "clip_id"]), list(df.loc[val_mask, "clip_id"])
 
 
@@ -126,16 +126,23 @@ def git_commit() -> str:
 
 
 class Validator:
-    """Scores validation clips: VOC with the true goal, or same-clip vs other-clip AUROC."""
+    """Scores validation clips: VOC with the true goal, or (``val/auroc``) the paired counterfactual AUROC of
+    each clip's frames under its own goal against the goal of another episode of the same class where there
+    is one (never the same source video); the hard case, so the metric does not saturate at once."""
 
-    def __init__(self, shards: FrameShards, clip_ids: list[str], n: int, seed: int):
+    def __init__(self, shards: FrameShards, clip_ids: list[str], n: int, seed: int, size: int):
         rng = np.random.default_rng(seed)
         ids = list(clip_ids) if len(clip_ids) <= n else list(rng.choice(clip_ids, n, replace=False))
-        cache = ClipCache(shards)
+        cache = ClipCache(shards, size=size)
         self.clips = [cache(c) for c in ids]
-        self.other = [
-            (i + 1 + int(rng.integers(len(ids) - 1))) % len(ids) if len(ids) > 1 else i for i in range(len(ids))
-        ]
+        rows = shards.clips.set_index("clip_id").loc[ids].reset_index()
+        classes, sources = clip_classes(rows), clip_sources(rows)
+        self.other = []
+        for i in range(len(ids)):
+            pool = np.flatnonzero(sources != sources[i])
+            same = pool[classes[pool] == classes[i]]
+            pool = same if len(same) else pool
+            self.other.append(int(rng.choice(pool)) if len(pool) else None)
 
     def __call__(self, model, device: str) -> dict:
         was_training = model.training
@@ -145,9 +152,10 @@ class Validator:
             curves = [frozen.reward(c, c[-1]) for c in self.clips]
             out["val/voc"] = mean_voc(curves)
         else:
-            pos = [frozen.reward(c, c[-1]).mean() for c in self.clips]
-            neg = [frozen.reward(c, self.clips[j][-1]).mean() for c, j in zip(self.clips, self.other)]
-            out["val/auroc"] = auroc(np.array(pos), np.array(neg))
+            pairs = [(c, self.clips[j]) for c, j in zip(self.clips, self.other) if j is not None]
+            true = [frozen.reward(c, c[-1]) for c, _ in pairs]
+            cf = [[frozen.reward(c, o[-1])] for c, o in pairs]
+            out["val/auroc"] = paired_cf_auroc(true, cf)
         model.train(was_training)
         return out
 
@@ -188,8 +196,8 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         meta = {"model": name, "train": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()},
                 "model_config": model.cfg.to_dict(), "git_commit": git_commit(),
                 "manifest_fingerprint": shards.fingerprint(), "train_clips": len(train_ids), "val_clips": len(val_ids),
-                "train_labels": sorted(set(clip_labels(shards.clips.set_index("clip_id").loc[train_ids]))),
-                "world_size": world}  # fmt: skip
+                "train_labels": sorted(set(clip_classes(shards.clips.set_index("clip_id").loc[train_ids]))),
+                "selection_clips": sorted(val_ids), "world_size": world}  # fmt: skip
         (out / "config.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     ddp = model
     if world > 1:
@@ -197,10 +205,11 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
             model, device_ids=[local_rank] if device.startswith("cuda") else None
         )
     sampler = ClipGroupSampler(cfg.shards, train_ids, cfg.groups, cfg.frames_per_group, seed=cfg.seed,
-                               start_step=start, rank=rank, pos_window_s=mcfg.pos_window_s)  # fmt: skip
+                               start_step=start, rank=rank, pos_window_s=mcfg.pos_window_s,
+                               size=cfg.resolution)  # fmt: skip
     loader = DataLoader(sampler, batch_size=None, num_workers=cfg.num_workers,
                         persistent_workers=False, prefetch_factor=4 if cfg.num_workers else None)  # fmt: skip
-    validator = Validator(shards, val_ids, cfg.val_clips, cfg.seed) if rank == 0 and val_ids else None
+    validator = Validator(shards, val_ids, cfg.val_clips, cfg.seed, cfg.resolution) if rank == 0 and val_ids else None
     metrics_path = out / "metrics.csv"
     fields = None
     if rank == 0 and metrics_path.exists() and resumed is not None:
@@ -256,7 +265,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
             if validator is not None:
                 row.update(validator(model, device))
                 score = row[val_key]
-                if score > best or not best_path.exists():
+                if score >= best or not best_path.exists():  # ties: the later step (a saturated metric)
                     best = score
                     save(best_path, step)
             log_row(row)

@@ -96,8 +96,7 @@ def expert_frames(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The task's expert clips seen from ``camera``: all their frames, the goal frame (last frame of a
     validation clip, un-jittered where there is one), and each clip's last two frames (VICE's goal states)."""
-    import cv2
-
+    from vidreward.datasets.image import resize_frames
     from vidreward.datasets.shards import FrameShards
 
     frames, goals_ranked, ends = [], [], []
@@ -108,13 +107,11 @@ def expert_frames(
             raise ValueError(f"{d}/manifest.parquet has no task column; cannot select expert clips of {task}")
         sel = df[(df["task"] == task) & ((df["camera"] == camera) if "camera" in df else True)]
         for _, row in sel.iterrows():
-            f = shards.frames(row["clip_id"])
-            if f.shape[1:3] != (size, size):
-                f = np.stack([cv2.resize(x, (size, size), interpolation=cv2.INTER_AREA) for x in f])
+            f = resize_frames(shards.frames(row["clip_id"]), size)
             frames.append(f)
             ends.append(f[-2:])
             jitter = float(row["jitter"]) if "jitter" in row and row["jitter"] == row["jitter"] else 0.0
-            is_val = row["split"] in ("validation", "val")
+            is_val = row["split"] in ("validation", "val", "test")  # not trained on
             goals_ranked.append(((0 if is_val else 1), jitter, row["clip_id"], f[-1]))
     if not frames:
         raise ValueError(f"no expert clips of task {task} from camera {camera} in {', '.join(map(str, shard_dirs))}")

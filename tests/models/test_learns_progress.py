@@ -1,0 +1,55 @@
+"""The models learn the right thing, not only run: on clips built so that pixel distance fails (progress is a
+small object moving while the global brightness and a distractor change at random), the ranking model orders
+frames better than the pixel baseline and the discriminator tells the true goal's episode from others."""
+
+import numpy as np
+import pytest
+from factories import write_frame_shards
+
+from vidreward.eval.evaluate import EvalConfig, evaluate
+from vidreward.pipeline.train import TrainConfig, run_train
+
+SIZE, FRAMES = 32, 12
+
+
+def moving_object_clip(rng: np.random.Generator, row: int) -> np.ndarray:
+    """A white 4x4 square moving left to right at ``row``; per frame a random background level and a random
+    gray distractor blob, so the frame-to-goal pixel distance is dominated by nuisance."""
+    out = np.empty((FRAMES, SIZE, SIZE, 3), np.uint8)
+    for t, x in enumerate(np.linspace(2, SIZE - 6, FRAMES).round().astype(int)):
+        img = np.full((SIZE, SIZE, 3), rng.uniform(30, 170), np.float32)
+        img += rng.normal(0, 4, img.shape)
+        dy, dx = rng.integers(0, SIZE - 8, 2)
+        img[dy : dy + 8, dx : dx + 8] = rng.uniform(0, 120)
+        img[row : row + 4, x : x + 4] = 255
+        out[t] = np.clip(img, 0, 255).astype(np.uint8)
+    return out
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    root = tmp_path_factory.mktemp("learns")
+    rng = np.random.default_rng(0)
+    clips, splits = {}, {}
+    for i in range(36):
+        clips[f"c{i:02d}"] = moving_object_clip(rng, int(rng.integers(2, SIZE - 6)))
+        splits[f"c{i:02d}"] = "test" if i >= 28 else ("validation" if i >= 24 else "train")
+    shards = write_frame_shards(root / "shards", clips, {c: "slide" for c in clips}, splits)
+    run_train(TrainConfig(shards=shards, output=root / "run", models=["ranking", "discriminator"], steps=300,
+                          val_every=100, resolution=SIZE, groups=16, frames_per_group=6, num_workers=0,
+                          threads=2))  # fmt: skip
+    return evaluate(EvalConfig(run=root / "run", shards=shards, output=root / "out", split="test",
+                               models=["ranking", "discriminator"], counterfactuals=3))["metrics"]["models"]  # fmt: skip
+
+
+def test_pixel_distance_fails_on_this_fixture(result):
+    assert result["pixel"]["voc"] < 0.5
+
+
+def test_ranking_orders_frames_where_pixel_distance_fails(result):
+    assert result["ranking"]["voc"] > 0.8
+    assert result["ranking"]["voc"] > result["pixel"]["voc"] + 0.3
+
+
+def test_discriminator_tells_the_goal_episode(result):
+    assert result["discriminator"]["cf_auroc_same_label"] > 0.7  # same task, another episode's goal
