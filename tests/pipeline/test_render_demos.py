@@ -4,7 +4,7 @@ import numpy as np
 
 from vidreward.datasets import FrameShards
 from vidreward.datasets.metaworld_render import Jitter, jitter_pose
-from vidreward.pipeline.render_demos import RenderConfig, run_render
+from vidreward.pipeline.render_demos import RenderConfig, episode_split, run_render
 from vidreward.pipeline.shards import ShardsConfig, run_shards
 
 
@@ -28,7 +28,10 @@ def test_render_demos_ssv2_layout_and_lerobot(tmp_path):
     row = shards.clips.iloc[0]
     rec = next(r for r in records if r["episode"] == row["episode"])
     assert abs(row["num_frames"] - (rec["steps"] + 1) / 8) <= 1
-    assert row["task"] == "reach-v3"
+    assert row["task"] == row["class"] == "reach-v3"
+    # The two views of an episode are one source video: never each other's negatives.
+    assert shards.clips.groupby("episode")["source_video"].nunique().eq(1).all()
+    assert shards.clips["source_video"].nunique() == 2
     # Same episodes as a LeRobot dataset, sharded through the lerobot adapter.
     run_shards(ShardsConfig(source="lerobot", input=lr, output=tmp_path / "l", size=32))
     lshards = FrameShards(tmp_path / "l")
@@ -65,3 +68,12 @@ def test_bad_render_arguments(tmp_path):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=["nope"])
     with pytest.raises(ValueError, match="unknown Meta-World task"):
         RenderConfig(output=tmp_path, tasks=["reach-v9"])
+
+
+def test_train_validation_test_episodes(tmp_path):
+    import pytest
+
+    cfg = RenderConfig(output=tmp_path, tasks=["reach-v3"], episodes=10, val_fraction=0.1, test_fraction=0.2)
+    assert [episode_split(e, cfg) for e in range(10)] == ["train"] * 7 + ["validation"] + ["test"] * 2
+    with pytest.raises(ValueError, match="must not exceed 1"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], val_fraction=0.6, test_fraction=0.6)
