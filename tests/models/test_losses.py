@@ -82,3 +82,69 @@ def test_sampler_windows_and_partners(tmp_path):
         assert frames.shape == (8, 6, 16, 16, 3)
     frac = np.concatenate(same).mean()
     assert 0.3 < frac < 0.95  # part hard (same label), part other label
+
+
+def test_hold_c_embedding_is_unit_norm_so_scale_cannot_satisfy_the_margin():
+    model = build_model("hold_c", tiny_cfg())
+    feats = torch.randn(5, 16)
+    z = model.embedding(feats)
+    torch.testing.assert_close(z.norm(dim=-1), torch.ones(5))
+    with torch.no_grad():
+        before, _ = model(tiny_batch())
+        model.embed.weight.mul_(4.0)
+        model.embed.bias.mul_(4.0)
+        after, _ = model(tiny_batch())
+    assert after.item() == pytest.approx(before.item(), rel=1e-5)
+
+
+def test_hold_r_trains_on_strictly_later_goals_only():
+    """Self-pairs (goal = the frame itself, target 0) are out of the loss: the loss equals the squared error
+    averaged over pairs with t_goal > t."""
+    model = build_model("hold_r", tiny_cfg())
+    batch = tiny_batch(g=2)
+    with torch.no_grad():
+        fs, fg = model.encode_batch(batch)
+        t, gt = batch["times"], batch["goal_time"]
+        terms = []
+        for gi in range(2):
+            goals = list(zip(torch.cat([fs[gi], fg[gi][None]]), torch.cat([t[gi], gt[gi][None]])))
+            for i in range(4):
+                for f_goal, t_goal in goals:
+                    if t_goal > t[gi, i]:
+                        pred = model.distance(fs[gi, i][None], f_goal[None])[0]
+                        terms.append((pred - (t_goal - t[gi, i])) ** 2)
+        loss, _ = model(batch)
+    assert loss.item() == pytest.approx(torch.stack(terms).mean().item(), rel=1e-5)
+
+
+def test_ranking_anchor_pulls_the_start_utility_to_zero():
+    torch.manual_seed(0)
+    model = build_model("ranking", tiny_cfg(anchor_weight=1.0))
+    batch = {**tiny_batch(), "start": tiny_batch()["frames"][:, 0]}
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    with torch.no_grad():
+        model.head[-1].bias.fill_(5.0)  # u far from 0 everywhere: BT alone would not care
+    first = None
+    for _ in range(150):
+        loss, m = model(batch)
+        first = first if first is not None else m["u_start"].item()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert first > 4 and m["u_start"].item() < 0.3
+    _, metrics = build_model("ranking", tiny_cfg(anchor_weight=0.0))(batch)
+    assert "u_start" not in metrics
+
+
+def test_augmentation_is_per_sample_and_identity_when_off():
+    from vidreward.models.encoder import Preprocess
+
+    torch.manual_seed(0)
+    frames = torch.from_numpy(np.random.default_rng(0).integers(0, 255, (1, 16, 16, 3), dtype=np.uint8)).repeat(6, 1, 1, 1)
+    pre = Preprocess(EncoderConfig(resolution=16))
+    aug = pre(frames, augment=True)
+    assert aug.shape == (6, 3, 16, 16)
+    assert all(not torch.allclose(aug[0], aug[i]) for i in range(1, 6))  # each sample its own crop/colour
+    off = Preprocess(EncoderConfig(resolution=16, crop_scale=1.0, shift_pad=0, color_jitter=0.0))
+    torch.testing.assert_close(off(frames, augment=True), off(frames), atol=1e-5, rtol=0)
+    assert torch.equal(pre(frames), Preprocess(EncoderConfig(resolution=16, augment=False))(frames, augment=True))

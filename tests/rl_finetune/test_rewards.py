@@ -103,3 +103,17 @@ def test_nstep_stops_at_episode_end_and_stacks_frames():
     nxt = rb.stack(np.array([2]), 3, next_obs=True)  # after t=1: [reset, t0, t1]
     assert nxt[0, ::3, 0, 0].tolist() == [100, 1, 11]
     assert rb.stack(np.array([9]), 2)[0, ::3, 0, 0].tolist() == [103, 103]  # env 1, 2nd episode, t=0
+
+
+def test_hold_calibration_refuses_a_degenerate_scale():
+    from vidreward.rl_finetune.rewards import RewardFunction, RewardSpec
+
+    class AtGoal:  # a model that scores every frame as the goal (distances clamped to 0)
+        needs_goal = True
+
+        def reward(self, frames, goal):
+            return np.zeros(len(frames), np.float32)
+
+    fn = RewardFunction(RewardSpec("hold_r"), model=AtGoal(), goal=np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(ValueError, match="cannot calibrate hold_r"):
+        fn.calibrate(np.zeros((4, 8, 8, 3), np.uint8))

@@ -14,7 +14,7 @@ import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
 from vidreward.datasets.image import resize_frames
-from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views
 
 
 class ClipCache:
@@ -42,12 +42,20 @@ class ClipCache:
         return frames
 
 
+def _same_view_first(pool: np.ndarray, views: np.ndarray, view: str) -> np.ndarray:
+    """The clips of ``pool`` seen from ``view``, or the whole pool when there are none (or views are unknown)."""
+    same = pool[views[pool] == view] if view != "" else pool[:0]
+    return same if len(same) else pool
+
+
 class ClipGroupSampler(IterableDataset):
     """Yields batches in the layout documented in ``vidreward.models.base`` (G groups x K frames).
 
     ``hard_fraction`` of partner pairs share a class (different source video, same task): the counterfactual
     goals that only object placement tells apart. Partners never share a source video (two views of one
-    episode, overlapping windows of one Ego4D video): those would be negatives that show the same event.
+    episode, overlapping windows of one Ego4D video): those would be negatives that show the same event. They
+    share the anchor's view (``clip_views``: pose, else camera) wherever such a clip exists, so a
+    discriminator cannot tell positives from negatives by the viewpoint.
     """
 
     def __init__(self, shards_root, clip_ids: list[str], groups: int = 16, frames_per_group: int = 8,
@@ -67,6 +75,7 @@ class ClipGroupSampler(IterableDataset):
         rows = shards.clips.set_index("clip_id").loc[self.clip_ids]
         self.labels = clip_classes(rows)
         self.sources = clip_sources(rows.reset_index())
+        views = clip_views(rows)
         self.fps = rows["fps"].to_numpy(float)
         if len(set(self.sources)) < 2:
             raise ValueError("all training clips come from one source video; need at least 2 for negatives")
@@ -76,9 +85,9 @@ class ClipGroupSampler(IterableDataset):
         self.others, self.peers = [], []
         for i in idx:
             other = np.setdiff1d(idx, by_source[self.sources[i]], assume_unique=True)
-            self.others.append(other)
-            known = self.labels[i] != ""
-            self.peers.append(other[self.labels[other] == self.labels[i]] if known else other[:0])
+            peers = other[self.labels[other] == self.labels[i]] if self.labels[i] != "" else other[:0]
+            self.others.append(_same_view_first(other, views, views[i]))
+            self.peers.append(_same_view_first(peers, views, views[i]))
         self._cache: ClipCache | None = None
 
     def cache(self) -> ClipCache:
@@ -103,7 +112,7 @@ class ClipGroupSampler(IterableDataset):
         rng = np.random.default_rng([self.seed, step, self.rank])
         idx, same = self.choose_clips(rng)
         h = self.k // 2
-        frames, times, goals, goal_times = [], [], [], []
+        frames, times, goals, goal_times, starts = [], [], [], [], []
         for i in idx:
             clip = self.cache()(self.clip_ids[i])
             n, fps = len(clip), self.fps[i]
@@ -116,12 +125,14 @@ class ClipGroupSampler(IterableDataset):
             frames.append(clip[sel])
             times.append(sel / fps)
             goals.append(clip[-1])
+            starts.append(clip[0])
             goal_times.append((n - 1) / fps)
         return {
             "frames": torch.from_numpy(np.stack(frames)),
             "times": torch.from_numpy(np.stack(times).astype(np.float32)),
             "goal": torch.from_numpy(np.stack(goals)),
             "goal_time": torch.tensor(goal_times, dtype=torch.float32),
+            "start": torch.from_numpy(np.stack(starts)),
             "same_label": torch.from_numpy(same),
             "step": torch.tensor(step),
         }

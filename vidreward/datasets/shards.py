@@ -19,9 +19,10 @@ import json
 import os
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pandas as pd
+
+from vidreward.datasets.image import decode_jpeg, encode_jpeg  # noqa: F401  (re-exported: the shard codec)
 
 MANIFEST_COLUMNS = [
     "clip_id", "source", "split", "label", "class", "source_video", "num_frames", "fps", "height", "width",
@@ -31,20 +32,6 @@ MANIFEST_COLUMNS = [
 # EPIC verb_class:noun_class, Ego4D structured verb:noun, a demo's task); "" where the split has no labels.
 # ``source_video``: the recording a clip was cut from; clips sharing one are never each other's negatives.
 TOPIC_PREFIX = "/clip/"
-
-
-def encode_jpeg(rgb: np.ndarray, quality: int = 90) -> bytes:
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise ValueError("JPEG encoding failed")
-    return buf.tobytes()
-
-
-def decode_jpeg(data: bytes) -> np.ndarray:
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ValueError("corrupt JPEG frame in shard")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 class ShardWriter:
@@ -169,6 +156,17 @@ def clip_sources(df: pd.DataFrame) -> np.ndarray:
     values = _column(df, "source_video")
     ids = df["clip_id"].astype(str).to_numpy()
     return ids if values is None else np.where(values == "", ids, values)
+
+
+def clip_views(df: pd.DataFrame) -> np.ndarray:
+    """The viewpoint group per clip: ``pose`` (a jittered camera pose shared by several episodes) where the
+    manifest has it, else ``camera``, else "" (unknown). Negatives and counterfactual goals are drawn from the
+    positive's view where there are any, so a viewpoint never gives the answer away."""
+    for col in ("pose", "camera"):
+        values = _column(df, col)
+        if values is not None:
+            return values
+    return np.full(len(df), "", dtype=object)
 
 
 class FrameShards:

@@ -19,6 +19,8 @@ import av
 import cv2
 import numpy as np
 
+from vidreward.datasets.image import resize_short_side
+
 
 class VideoError(Exception):
     """A video that cannot be used; ``str(err)`` is a human-readable reason for ``rejects.jsonl``."""
@@ -59,19 +61,6 @@ def _rotate(img: np.ndarray, clockwise_deg: int) -> np.ndarray:
     if clockwise_deg == 270:
         return cv2.rotate(img, cv2.ROTATE_90_COUNTERCLOCKWISE)
     return img
-
-
-def resize_short_side(img: np.ndarray, size: int | None) -> np.ndarray:
-    """Resize ``img`` (H, W, 3) so its short side is ``size`` pixels, keeping the aspect ratio."""
-    if not size:
-        return img
-    h, w = img.shape[:2]
-    if min(h, w) == size:
-        return img
-    scale = size / min(h, w)
-    nh, nw = max(size, round(h * scale)), max(size, round(w * scale))
-    interp = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
-    return cv2.resize(img, (nw, nh), interpolation=interp)
 
 
 def _frames_with_pts(

@@ -19,7 +19,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from vidreward.datasets.sampler import ClipCache
-from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views
 from vidreward.eval.baselines import BASELINES
 from vidreward.eval.metrics import (
     TAIL_FRACTION,
@@ -95,12 +95,13 @@ def choose_counterfactuals(df: pd.DataFrame, k: int, seed: int) -> list[tuple[li
     """For each clip: (K indices of clips of other classes, K indices of other clips of the same class).
 
     Never a clip of the same source video (another view of the same episode, an overlapping window of the
-    same Ego4D video); the same camera where the manifest names cameras; nothing for an unlabelled clip.
+    same Ego4D video); the same view where there is one (``clip_views``: the jittered pose, else the camera);
+    nothing for an unlabelled clip.
     The same-class goals are also the goals of ``voc_other_goal``: the last frame of another episode of the
     task, as a policy's goal image would be."""
     rng = np.random.default_rng(seed)
     classes, sources = clip_classes(df), clip_sources(df)
-    cams = df["camera"].fillna("").astype(str).to_numpy() if "camera" in df else np.array([""] * len(df))
+    cams = clip_views(df)  # the same pose (or camera) where there is one: the view never gives a goal away
     out = []
     idx = np.arange(len(df))
     for i in range(len(df)):

@@ -7,6 +7,7 @@ each group drawn from one clip:
   the HOLD-C positive window of its anchor)
 - ``times``: (G, K) float seconds from the clip start
 - ``goal``: (G, H, W, 3) uint8, the clip's last frame; ``goal_time``: (G,) its time in seconds
+- ``start``: (G, H, W, 3) uint8, the clip's first frame (Rank2Reward's anchor ``s_0``)
 - ``same_label``: (G,) bool, whether group ``g ^ 1`` (its partner) comes from a clip with the same label
 
 Groups come in partner pairs ``(2m, 2m+1)`` from different clips, so ``frames[g ^ 1]`` are counterfactual
@@ -33,6 +34,7 @@ class ModelConfig:
     pos_window_s: float = 0.2  # HOLD-C positives within this many seconds of the anchor
     neg_window_s: float = 0.4  # HOLD-C negatives beyond this many seconds
     embed_dim: int = 32  # HOLD-C embedding size
+    anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -24,9 +24,10 @@ class EncoderConfig:
     feature_dim: int = 128  # output feature size
     channels: int = 32  # conv width (conv only)
     pretrained_path: str | None = None  # local torchvision state_dict for resnet*; never downloaded
-    augment: bool = True  # random shift and colour jitter while training
-    shift_pad: int = 4  # random-shift padding in pixels (DrQ-style)
-    color_jitter: float = 0.1  # max relative brightness/contrast change
+    augment: bool = True  # random resized crop + shift and colour jitter while training (--no-augment: off)
+    shift_pad: int = 4  # max random shift in pixels at the model's resolution (DrQ-style)
+    crop_scale: float = 0.8  # random resized crop keeps a side fraction in [crop_scale, 1]
+    color_jitter: float = 0.2  # max relative brightness / contrast / saturation change, and per-channel gain / 2
 
     def __post_init__(self) -> None:
         if self.kind not in ("conv", "resnet18", "resnet50"):
@@ -57,21 +58,25 @@ class Preprocess(nn.Module):
         return (x - self.mean) / self.std
 
     def _augment(self, x: torch.Tensor) -> torch.Tensor:
-        b = x.shape[0]
-        pad = self.cfg.shift_pad
-        if pad > 0:  # random shift: replicate-pad then crop back at a random offset (DrQ-v2)
-            s = x.shape[-1]
-            xp = F.pad(x, (pad,) * 4, mode="replicate")
-            ox = torch.randint(0, 2 * pad + 1, (b,), device=x.device)
-            oy = torch.randint(0, 2 * pad + 1, (b,), device=x.device)
-            ox, oy = ox.tolist(), oy.tolist()
-            x = torch.stack([xp[i, :, oy[i] : oy[i] + s, ox[i] : ox[i] + s] for i in range(b)])
+        """Per-sample random resized crop + shift and colour jitter, vectorised over the batch (one
+        ``grid_sample`` call; torchvision's ``transforms.v2`` would draw one set of parameters per batch)."""
+        b, _, _, s = x.shape
+        dev = x.device
+        zoom = self.cfg.crop_scale + (1 - self.cfg.crop_scale) * torch.rand(b, device=dev)  # side kept
+        room = 1 - zoom + 2 * self.cfg.shift_pad / s  # how far the crop centre may move (normalised units)
+        tx, ty = [(torch.rand(b, device=dev) * 2 - 1) * room for _ in range(2)]
+        theta = torch.zeros(b, 2, 3, device=dev)
+        theta[:, 0, 0], theta[:, 1, 1], theta[:, 0, 2], theta[:, 1, 2] = zoom, zoom, tx, ty
+        grid = F.affine_grid(theta, list(x.shape), align_corners=False)
+        x = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
         j = self.cfg.color_jitter
         if j > 0:
-            bright = 1 + (torch.rand(b, 1, 1, 1, device=x.device) * 2 - 1) * j
-            contrast = 1 + (torch.rand(b, 1, 1, 1, device=x.device) * 2 - 1) * j
+            u = lambda *shape: (torch.rand(b, *shape, device=dev) * 2 - 1) * j
+            gray = x.mean(dim=1, keepdim=True)
+            x = gray + (x - gray) * (1 + u(1, 1, 1))  # saturation
             mean = x.mean(dim=(1, 2, 3), keepdim=True)
-            x = ((x - mean) * contrast + mean) * bright
+            x = (x - mean) * (1 + u(1, 1, 1)) + mean  # contrast
+            x = x * (1 + u(1, 1, 1)) * (1 + 0.5 * u(3, 1, 1))  # brightness, per-channel gain (white balance)
             x = x.clamp(0, 1)
         return x
 

@@ -2,7 +2,13 @@
 et al.) trained with the triplet loss: positives within ``pos_window_s`` (0.2 s) of the anchor, negatives
 from the same clip beyond ``neg_window_s`` (0.4 s), margin 0.2, semi-hard negatives mined in the batch.
 
-Distance ``||f(s) - f(g)||``; reward ``-max(0, d(s, g) - d(g, g)) / T`` with ``d(g, g) = 0`` (HOLD Eq. 4).
+The embedding is L2-normalised, ``f(s) = e(s) / ||e(s)||`` (TCN, FaceNet): on the unit sphere the margin
+has a fixed meaning, whereas an unnormalised embedding satisfies any margin by growing its scale (scaling a
+toy embedding by 4 takes the loss from 0.13 to 0). HOLD Eq. 3 uses squared distances; we keep the plain
+distance on the sphere (a monotone function of the squared one, so the same ordering of rewards).
+
+Distance ``d(s, g) = ||f(s) - f(g)||`` in [0, 2]; reward ``-max(0, d(s, g) - d(g, g)) / T`` with
+``d(g, g) = 0`` (HOLD Eq. 4).
 """
 
 from __future__ import annotations
@@ -21,7 +27,8 @@ class HoldC(RewardModel):
         self.embed = nn.Linear(cfg.encoder.feature_dim, cfg.embed_dim)
 
     def embedding(self, feats: torch.Tensor) -> torch.Tensor:
-        return self.embed(feats)
+        """(..., F) features -> (..., E) unit-norm embedding."""
+        return torch.nn.functional.normalize(self.embed(feats), dim=-1)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         fs, _ = self.encode_batch(batch)

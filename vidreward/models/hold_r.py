@@ -1,5 +1,6 @@
 """HOLD-R (Alakuijala et al., Sec. 3.2): a functional distance ``d(s, g)`` regressed directly onto the
-time in seconds from ``s`` to a future frame ``g`` of the same clip (squared error, all future goals).
+time in seconds from ``s`` to a strictly later frame ``g`` of the same clip (squared error, every goal at
+least one frame ahead: a self-pair, target 0, would teach the offset away and make the ``d(g, g)`` term moot).
 
 Reward (HOLD Eq. 4): ``-max(0, d(s, g) - d(g, g)) / T``; subtracting ``d(g, g)`` removes the model's
 offset at the goal itself, ``T`` (``reward_scale``) normalises.
@@ -33,7 +34,7 @@ class HoldR(RewardModel):
         goals = torch.cat([fs, fg[:, None]], 1)  # (G, K+1, F)
         gt = torch.cat([t, batch["goal_time"][:, None]], 1)  # (G, K+1)
         delta = gt[:, None, :] - t[:, :, None]  # [g, i, j] = t_goal_j - t_i
-        mask = (delta >= 0).float()
+        mask = (delta > 0).float()  # strictly later goals (times are whole frames apart)
         pred = self.distance(fs[:, :, None].expand(-1, -1, k + 1, -1), goals[:, None].expand(-1, k, -1, -1))
         loss = (((pred - delta) ** 2) * mask).sum() / mask.sum().clamp(min=1)
         mae = ((pred - delta).abs() * mask).sum() / mask.sum().clamp(min=1)

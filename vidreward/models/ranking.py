@@ -3,6 +3,11 @@ cross-entropy (Eq. 1) on frame pairs from the same clip, the later frame preferr
 
 ``p_RF(s, g) = sigmoid(u(s, g))``; reward ``log p_RF`` (Sec. IV-A). With ``goal_conditioned=False`` it is
 the paper's single-task, goal-free ``u(s)``.
+
+The anchor ``u(s_0, g) = 0`` (Sec. IV-A): the Bradley-Terry loss is unchanged when ``u(., g)`` shifts by any
+constant that depends on ``g``, so without it how far ``log p_RF`` saturates, and its weight against
+``alpha * logit D`` in Eq. 5, would be arbitrary per goal. We add ``anchor_weight * u(s_0, g)^2`` on each
+clip's first frame ``s_0``, so ``log p_RF(s_0, g) = log 1/2`` and the reward reads "progress over the start".
 """
 
 from __future__ import annotations
@@ -41,7 +46,14 @@ class Ranking(RewardModel):
             min=1
         )
         acc = (((diff > 0).float() == later).float() * mask).sum() / mask.sum().clamp(min=1)
-        return loss, {"pair_acc": acc.detach()}
+        metrics = {"pair_acc": acc.detach()}
+        if "start" in batch and self.cfg.anchor_weight > 0:  # u(s_0, g) = 0
+            f0 = self.encode(batch["start"], augment=self.training)
+            u0 = self.utility(f0, fg if self.needs_goal else None)
+            anchor = (u0**2).mean()
+            loss = loss + self.cfg.anchor_weight * anchor
+            metrics["u_start"] = u0.abs().mean().detach()
+        return loss, metrics
 
     def reward_from_features(self, fs, fg):
         return F.logsigmoid(self.utility(fs, fg))

@@ -7,7 +7,7 @@ few steps after success. Output::
     DIR/videos/<id>.webm                 VP9, 80 fps, one per camera per episode
     DIR/labels/{train,validation,test}.json
                                          [{"id", "label", "template", "placeholders", "class", "source_video",
-                                           "task", "camera", "seed", "episode", "jitter"}]
+                                           "task", "camera", "pose", "seed", "episode", "jitter"}]
     DIR/.episodes/<task>-e<k>.json       per-episode record, so an interrupted run resumes
 
 ``--lerobot DIR2`` also writes the episodes as a LeRobot v3.0 dataset (state, action, reward, success,
@@ -80,6 +80,8 @@ class RenderConfig:
     seed: int = 0  # base seed; each episode's seed derives from (seed, task, episode)
     cameras: list[str] = field(default_factory=lambda: ["corner", "corner3"])  # one clip per camera
     camera_jitter: float = 0.0  # max random camera perturbation in degrees (see Jitter.sample)
+    poses_per_camera: int = 0  # K > 0: K jittered poses per camera, episode e uses pose e % K in every task
+    # (so same-task and other-task negatives can share the positive's viewpoint); 0: a pose per episode
     size: int = 128  # rendered frame size (square)
     val_fraction: float = 0.2  # share of episodes per task listed in validation.json (checkpoint selection)
     test_fraction: float = 0.0  # share of episodes per task listed in test.json (reported, never selected on)
@@ -108,12 +110,26 @@ class RenderConfig:
             raise ValueError("--size must be at least 16")
         if self.workers < 1:
             raise ValueError(f"--workers must be at least 1, got {self.workers}")
+        if self.poses_per_camera < 0:
+            raise ValueError(f"--poses-per-camera must be >= 0, got {self.poses_per_camera}")
         if self.lerobot is not None:
             self.lerobot = Path(self.lerobot)
 
 
 def episode_seed(seed: int, task: str, episode: int, attempt: int) -> int:
     return (seed * 1_000_003 + zlib.crc32(task.encode()) + 7919 * episode + 104_729 * attempt) % (2**31)
+
+
+def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int) -> tuple[str, Jitter]:
+    """(pose id, jitter) of ``camera`` for ``episode``. With ``poses_per_camera`` K the pose depends only on
+    (seed, camera, episode % K), shared by every task; without it each episode has its own; without jitter
+    every clip of a camera shares the named pose."""
+    if cfg.camera_jitter <= 0:
+        return camera, Jitter()
+    if cfg.poses_per_camera > 0:
+        k = episode % cfg.poses_per_camera
+        return f"{camera}/p{k}", Jitter.sample(cfg.camera_jitter, cfg.seed * 1_000_003 + 7919 * k + 1, camera)
+    return f"{camera}/s{episode_seed_}", Jitter.sample(cfg.camera_jitter, episode_seed_, camera)
 
 
 def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
@@ -144,8 +160,9 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         env = make_env(task, seed, max_episode_steps=cfg.max_steps + cfg.tail_steps + 1)
         renderer = FrameRenderer(env, cfg.size, cfg.size)
         try:
-            for cam in cfg.cameras:
-                renderer.set_jitter(cam, Jitter.sample(cfg.camera_jitter, seed, cam))
+            poses = {cam: camera_pose(cfg, cam, episode, seed) for cam in cfg.cameras}
+            for cam, (_, jitter) in poses.items():
+                renderer.set_jitter(cam, jitter)
             obs, _ = env.reset(seed=seed)
             frames = {c: [renderer.render(c)] for c in cfg.cameras}
             states, actions, rewards, successes = [obs.copy()], [], [], []
@@ -181,7 +198,8 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         entries.append({
             "id": vid, "label": label, "template": template, "placeholders": placeholders,
             "class": task, "source_video": f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}",
-            "task": task, "camera": c, "seed": seed, "episode": episode, "jitter": cfg.camera_jitter,
+            "task": task, "camera": c, "pose": poses[c][0], "seed": seed, "episode": episode,
+            "jitter": cfg.camera_jitter,
         })  # fmt: skip
     record = {"task": task, "episode": episode, "seed": seed, "steps": len(actions), "success_at": success_at,
               "entries": entries}  # fmt: skip

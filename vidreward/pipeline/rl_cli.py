@@ -21,7 +21,7 @@ def _rl(p):
     p.add_argument("--goal-image", type=Path, default=None)
     p.add_argument("--agent", default="sac", choices=["sac", "drqv2"])
     p.add_argument("--output", type=Path, required=True)
-    for name in ("steps", "seed", "num_envs", "horizon", "size", "batch_size", "seed_steps", "n_step",
+    for name in ("steps", "seed", "num_envs", "horizon", "size", "render_size", "batch_size", "seed_steps", "n_step",
                  "disc_every", "disc_resolution", "eval_every", "eval_episodes", "log_every", "threads"):  # fmt: skip
         p.add_argument("--" + name.replace("_", "-"), type=int, default=d[name].default)
     for name in ("utd", "gamma", "alpha"):

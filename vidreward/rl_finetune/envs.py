@@ -1,7 +1,9 @@
 """Vectorised Meta-World environments in subprocesses, rendering frames where they step.
 
 Each worker owns one seeded Meta-World env and a ``FrameRenderer`` with the demo clips' camera and
-settings, so the frames a policy is rewarded on look like the video the reward was trained on. All
+settings, renders at the demos' size (``render_size``, 128) and hands back ``shard_frame(frame, size)``: the
+shard stage's resize and JPEG round trip, so the frames a policy is rewarded on (by the frozen models and
+the online discriminator alike) come out of the same image pipeline as the video the reward was trained on. All
 envs run fixed-horizon episodes in lockstep (Meta-World does not terminate on success during training),
 so an episode boundary is the same step for every env.
 """
@@ -22,6 +24,8 @@ class EnvSpec:
     size: int = 64
     horizon: int = 150
     seed: int = 0
+    render_size: int = 128  # rendered like render-demos, then resized to ``size`` like the shard stage
+    jpeg_quality: int = 90  # the shards' JPEG round trip (0: raw frames)
 
 
 def _worker(conn, spec: EnvSpec, index: int) -> None:
@@ -29,10 +33,12 @@ def _worker(conn, spec: EnvSpec, index: int) -> None:
     import torch
 
     torch.set_num_threads(1)
+    from vidreward.datasets.image import shard_frame
     from vidreward.datasets.metaworld_render import FrameRenderer, make_env
 
     env = make_env(spec.task, spec.seed + 1000 * index, max_episode_steps=spec.horizon + 1)
-    renderer = FrameRenderer(env, spec.size, spec.size)
+    renderer = FrameRenderer(env, spec.render_size, spec.render_size)
+    render = lambda: shard_frame(renderer.render(spec.camera), spec.size, spec.jpeg_quality)
     episode = 0
     try:
         while True:
@@ -40,10 +46,10 @@ def _worker(conn, spec: EnvSpec, index: int) -> None:
             if cmd == "reset":
                 obs, _ = env.reset(seed=spec.seed + 1000 * index + episode)
                 episode += 1
-                conn.send((obs.astype(np.float32), renderer.render(spec.camera)))
+                conn.send((obs.astype(np.float32), render()))
             elif cmd == "step":
                 obs, reward, _, _, info = env.step(np.asarray(data, np.float32))
-                conn.send((obs.astype(np.float32), float(reward), bool(info["success"]), renderer.render(spec.camera)))
+                conn.send((obs.astype(np.float32), float(reward), bool(info["success"]), render()))
             elif cmd == "close":
                 break
     finally:

@@ -50,7 +50,8 @@ class RLConfig:
     num_envs: int = 2
     horizon: int = 150
     camera: str = "corner"
-    size: int = 64  # rendered frame size (the reward model's resolution)
+    size: int = 64  # frame size the agent and rewards see (the reward model's resolution)
+    render_size: int = 128  # rendered at the demos' size, then resized and JPEG'd like the shards
     batch_size: int = 256
     utd: float = 0.5  # gradient updates per env step
     seed_steps: int = 1000  # uniform random actions before learning starts
@@ -77,6 +78,8 @@ class RLConfig:
             raise ValueError(f"--agent must be one of {', '.join(AGENTS)}, got {self.agent!r}")
         if self.steps < 1 or self.num_envs < 1 or self.horizon < 2:
             raise ValueError("--steps, --num-envs must be positive and --horizon at least 2")
+        if self.render_size < self.size:
+            raise ValueError(f"--render-size ({self.render_size}) must be at least --size ({self.size})")
         if self.size < 16 or self.disc_resolution < 16:
             raise ValueError(
                 f"--size and --disc-resolution must be at least 16, got {self.size}, {self.disc_resolution}"
@@ -94,12 +97,14 @@ class RLConfig:
 def expert_frames(
     shard_dirs: list[Path], task: str, camera: str, size: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The task's expert clips seen from ``camera``: all their frames, the goal frame (last frame of a
-    validation clip, un-jittered where there is one), and each clip's last two frames (VICE's goal states)."""
+    """The task's expert clips seen from ``camera``: all their frames, the goal frame (last frame of a clip
+    not trained on, un-jittered where there is one), and each clip's last two frames (VICE's goal states).
+    Where un-jittered clips exist, only they are returned: the policy is rendered from the named camera, and
+    an expert-vs-policy discriminator must not be able to tell them apart by the viewpoint."""
     from vidreward.datasets.image import resize_frames
     from vidreward.datasets.shards import FrameShards
 
-    frames, goals_ranked, ends = [], [], []
+    clips = []  # (jitter, not-held-out, clip_id, frames)
     for d in shard_dirs:
         shards = FrameShards(d)
         df = shards.clips
@@ -107,16 +112,15 @@ def expert_frames(
             raise ValueError(f"{d}/manifest.parquet has no task column; cannot select expert clips of {task}")
         sel = df[(df["task"] == task) & ((df["camera"] == camera) if "camera" in df else True)]
         for _, row in sel.iterrows():
-            f = resize_frames(shards.frames(row["clip_id"]), size)
-            frames.append(f)
-            ends.append(f[-2:])
             jitter = float(row["jitter"]) if "jitter" in row and row["jitter"] == row["jitter"] else 0.0
-            is_val = row["split"] in ("validation", "val", "test")  # not trained on
-            goals_ranked.append(((0 if is_val else 1), jitter, row["clip_id"], f[-1]))
-    if not frames:
+            held_out = row["split"] in ("validation", "val", "test")  # not trained on
+            clips.append((jitter, 0 if held_out else 1, row["clip_id"], resize_frames(shards.frames(row["clip_id"]), size)))
+    if not clips:
         raise ValueError(f"no expert clips of task {task} from camera {camera} in {', '.join(map(str, shard_dirs))}")
-    goal = sorted(goals_ranked, key=lambda g: g[:3])[0][3]
-    return np.concatenate(frames), goal, np.concatenate(ends)
+    canonical = [c for c in clips if c[0] == 0]
+    clips = canonical or clips
+    goal = sorted(clips, key=lambda c: c[:3])[0][3][-1]
+    return np.concatenate([c[3] for c in clips]), goal, np.concatenate([c[3][-2:] for c in clips])
 
 
 class CSVLog:
@@ -164,7 +168,9 @@ class Trainer:
             img = cv2.imread(str(cfg.goal_image))
             if img is None:
                 raise ValueError(f"cannot read --goal-image {cfg.goal_image}")
-            self.goal = cv2.resize(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), (cfg.size, cfg.size))
+            from vidreward.datasets.image import resize_frames, shard_frame
+
+            self.goal = resize_frames(shard_frame(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), cfg.size)[None], cfg.size)[0]
         model = None
         if spec.uses_model:
             from vidreward.models import load_reward
@@ -183,7 +189,7 @@ class Trainer:
             self.disc = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
             # VICE: the positives are the expert goal frames only (last frame of each clip ~ goal states).
             self.disc_positives = self.expert if cfg.reward != "vice" else self.expert_ends
-        self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed), cfg.num_envs)
+        self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed, cfg.render_size), cfg.num_envs)
         E = cfg.num_envs
         if cfg.agent == "sac":
             self.agent = SACAgent(self.env.state_dim, self.env.action_dim, SACConfig(), cfg.device)
@@ -387,7 +393,7 @@ class Trainer:
             bar.close()
             self.env.close()
         if not self.last_eval:
-            self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed), cfg.num_envs)
+            self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed, cfg.render_size), cfg.num_envs)
             try:
                 self.evaluate()
             finally:

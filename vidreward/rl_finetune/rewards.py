@@ -48,6 +48,9 @@ class RewardSpec:
         return self.name in MODEL_REWARDS
 
 
+MIN_HOLD_SCALE = 1e-3  # smallest T accepted: below it the initial frames are already "at the goal"
+
+
 class RewardFunction:
     """``base`` at collection, ``total`` at sampling. ``model`` is a frozen reward (``load_reward``)."""
 
@@ -58,10 +61,19 @@ class RewardFunction:
             raise ValueError(f"--reward {spec.name} needs a trained model (--reward-run)")
 
     def calibrate(self, initial_frames: np.ndarray) -> None:
-        """HOLD: choose ``T`` so the mean reward of initial frames is -1/3."""
+        """HOLD: choose ``T`` so the mean reward of initial frames is -1/3. Refuses a degenerate scale (initial
+        frames already scored as the goal, e.g. a model whose distances are clamped to 0): dividing by a tiny
+        ``T`` would blow every reward up by orders of magnitude."""
         if self.spec.name in ("hold_r", "hold_c"):
             raw = self.model.reward(initial_frames, self.goal)
-            self.scale = float(max(1e-6, -3.0 * raw.mean()))
+            scale = float(-3.0 * raw.mean())
+            if not np.isfinite(scale) or scale < MIN_HOLD_SCALE:
+                raise ValueError(
+                    f"cannot calibrate {self.spec.name}'s T: initial frames score {raw.mean():.3g} against the goal "
+                    f"(need < {-MIN_HOLD_SCALE / 3:.3g}); the model sees no distance to the goal from the start "
+                    "(check --goal-image and the reward run)"
+                )
+            self.scale = scale
 
     def base(self, frames: np.ndarray, env_reward: np.ndarray, success: np.ndarray) -> np.ndarray:
         name = self.spec.name
