@@ -204,3 +204,22 @@ def test_unlabelled_split_is_voc_only(tmp_path):
     assert m["voc"] > 0.9 and np.isnan(m["cf_auroc"]) and m["n_counterfactuals"] == 0
     assert any("voc only" in n for n in res["metrics"]["notes"])
     assert res["metrics"]["selection_overlap_clips"] == 0
+
+
+def test_counterfactual_goals_share_the_pose_where_there_is_one():
+    import pandas as pd
+
+    from vidreward.eval.evaluate import choose_counterfactuals
+
+    # Task a: 6 episodes over poses p0/p1 of one camera; task b: 2 episodes, one per pose.
+    rows = [{"clip_id": f"a{e}", "class": "a", "source_video": f"a{e}", "camera": "c", "pose": f"c/p{e % 2}"}
+            for e in range(6)] + [{"clip_id": f"b{e}", "class": "b", "source_video": f"b{e}", "camera": "c",
+                                   "pose": f"c/p{e}"} for e in range(2)]  # fmt: skip
+    df = pd.DataFrame(rows)
+    for i, (other, same) in enumerate(choose_counterfactuals(df, 2, seed=1)):
+        assert all(df.loc[j, "pose"] == df.loc[i, "pose"] for j in other)  # always one of the same pose here
+        if df.loc[i, "class"] == "a":
+            assert len(other) == 1 and len(same) == 2
+            assert all(df.loc[j, "pose"] == df.loc[i, "pose"] for j in same)
+        else:  # the only other b episode has the other pose: used, as there is no same-pose one
+            assert len(other) == 2 and len(same) == 1 and df.loc[same[0], "pose"] != df.loc[i, "pose"]

@@ -17,6 +17,7 @@ COUNT_COLUMNS = ["n_clips", "n_other_goal_pairs", "n_counterfactuals"]
 LOWER_IS_BETTER = {"misorder_rate"}
 BASELINE_NAMES = ("pixel", "random_encoder")
 # One colour per kind of goal in every plot: the true goal bold blue, same-task goals orange, other-task grey.
+GOAL_KEY = "true goal (bold blue), same-task goals (orange), other-task goals (grey)"
 GOAL_STYLE = {"true_goal": ((31, 119, 180), 3.0), "same_task": ((255, 127, 14), 1.2), "other_task": ((150, 150, 150), 1.0)}
 
 
@@ -39,14 +40,15 @@ def write_rrd(path: Path, result: dict, n_clips: int) -> list[str]:
     tabs = [
         rrb.Horizontal(
             rrb.Spatial2DView(origin=f"{_entity(c)}/frame", name="frames"),
-            rrb.Grid(*[rrb.TimeSeriesView(origin=f"{_entity(c)}/reward/{m}", name=m) for m in models],
+            rrb.Grid(*[rrb.TimeSeriesView(origin=f"{_entity(c)}/reward/{m}", name=f"{m}: {GOAL_KEY}",
+                                          plot_legend=rrb.PlotLegend(visible=False)) for m in models],
                      grid_columns=cols),  # fmt: skip
             column_shares=[1, 3],
             name=c,
         )
         for c in clip_ids
     ]
-    blueprint = rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="frame", state="expanded"),
+    blueprint = rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="frame", state="expanded", fps=10),
                               rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"))  # fmt: skip
     rec = rr.RecordingStream("vidreward_eval")
     rec.save(str(path), default_blueprint=blueprint)
