@@ -117,3 +117,30 @@ def test_hold_calibration_refuses_a_degenerate_scale():
     fn = RewardFunction(RewardSpec("hold_r"), model=AtGoal(), goal=np.zeros((8, 8, 3), np.uint8))
     with pytest.raises(ValueError, match="cannot calibrate hold_r"):
         fn.calibrate(np.zeros((4, 8, 8, 3), np.uint8))
+
+
+def test_disc_logit_cache_matches_recomputing_and_scores_each_frame_once_per_version():
+    from types import SimpleNamespace
+
+    from vidreward.rl_finetune.loop import Trainer
+
+    rng = np.random.default_rng(0)
+    rb = ReplayBuffer(40, 2, 3, 4, (16, 16, 3), horizon=20)
+    rb.start_episodes([0, 1], rng.integers(0, 255, (2, 16, 16, 3), dtype=np.uint8))
+    for t in range(20):
+        rb.add(np.zeros((2, 3)), np.zeros((2, 4)), np.zeros((2, 3)), rng.integers(0, 255, (2, 16, 16, 3), dtype=np.uint8),
+               np.zeros(2), np.zeros(2), np.zeros(2, bool), t, [0, 1])  # fmt: skip
+    disc = OnlineDiscriminator(resolution=16)
+    scored = []
+    real_logit = disc.logit
+    disc.logit = lambda frames: (scored.append(len(frames)), real_logit(frames))[1]
+    host = SimpleNamespace(replay=rb, disc=disc, _logit_cache=np.zeros(0, np.float32), _logit_version=-1)
+    logits = lambda idx: Trainer.disc_logits(host, idx)
+    idx = rng.integers(0, rb.size, (64, 3))  # n-step index blocks, with repeats
+    np.testing.assert_allclose(logits(idx), real_logit(rb.next_frame[idx.ravel()]).reshape(idx.shape), atol=1e-5)
+    assert scored == [len(np.unique(idx))]  # each distinct frame once
+    logits(idx[:10])
+    assert len(scored) == 1  # all cached
+    disc.update(rb.next_frame[:8], rb.next_frame[8:16])  # a new D version invalidates the cache
+    np.testing.assert_allclose(logits(idx[:10]), real_logit(rb.next_frame[idx[:10].ravel()]).reshape(10, 3), atol=1e-5)
+    assert scored[-1] == len(np.unique(idx[:10]))

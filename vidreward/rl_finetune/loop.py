@@ -205,11 +205,25 @@ class Trainer:
         self.episode_counter = 0
         self.last_eval: list[dict] = []
         self._calibrated = False
+        self._logit_cache, self._logit_version = np.zeros(0, np.float32), -1
 
     # ------------------------------------------------------------------------------------------------
+    def disc_logits(self, idx: np.ndarray) -> np.ndarray:
+        """D's logits of replay frames ``idx``, cached per discriminator version: a frame is scored at most
+        once between two D updates (the same frame is sampled many times by n-step returns and batches)."""
+        if self._logit_version != self.disc.updates or len(self._logit_cache) < self.replay.capacity:
+            self._logit_cache = np.full(self.replay.capacity, np.nan, np.float32)
+            self._logit_version = self.disc.updates
+        cache = self._logit_cache
+        flat = np.asarray(idx).ravel()
+        todo = np.unique(flat[np.isnan(cache[flat])])
+        if len(todo):
+            cache[todo] = self.disc.logit(self.replay.next_frame[todo])
+        return cache[idx]
+
     def rewards_at(self, idx: np.ndarray) -> np.ndarray:
         base = self.replay.base[idx]
-        logit = self.disc.logit(self.replay.next_frame[idx]) if self.disc is not None else None
+        logit = self.disc_logits(idx) if self.disc is not None else None
         return self.reward_fn.total(base, logit)
 
     def sample_batch(self) -> dict:
