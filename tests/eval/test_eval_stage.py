@@ -223,3 +223,37 @@ def test_counterfactual_goals_share_the_pose_where_there_is_one():
             assert all(df.loc[j, "pose"] == df.loc[i, "pose"] for j in same)
         else:  # the only other b episode has the other pose: used, as there is no same-pose one
             assert len(other) == 2 and len(same) == 1 and df.loc[same[0], "pose"] != df.loc[i, "pose"]
+
+
+def test_cross_view_voc_and_unseen_cameras(tmp_path):
+    """Two synchronized views per episode: cross_view_voc scores frames of one view against the goal frame of
+    the other view; the camera the run never trained on is marked unseen."""
+    from vidreward.datasets import FrameShards
+    from vidreward.eval.baselines import PixelDistance
+    from vidreward.eval.evaluate import EvalConfig, evaluate
+    from vidreward.eval.metrics import value_order_correlation
+
+    rng = np.random.default_rng(7)
+    clips, cols = {}, {"source_video": {}, "camera": {}}
+    splits = {}
+    for e in range(4):
+        ramp = np.linspace(20, 230, 9)[:, None, None, None]
+        for v, tint in (("c0", (1.0, 1.0, 1.0)), ("c1", (0.6, 0.9, 1.0))):
+            cid = f"e{e}-{v}"
+            clips[cid] = np.clip(ramp * np.array(tint) + rng.normal(0, 5, (9, 16, 16, 3)), 0, 255).astype(np.uint8)
+            cols["source_video"][cid], cols["camera"][cid] = f"e{e}", v
+            splits[cid] = "test" if e >= 2 else ("train" if v == "c0" else "unused")
+    shards = write_frame_shards(tmp_path / "shards", clips, {c: "t" for c in clips}, splits, columns=cols)
+    run_train(TrainConfig(shards=shards, output=tmp_path / "run", models=["hold_r"], steps=2, val_every=2,
+                          resolution=16, groups=2, frames_per_group=2, num_workers=0, threads=1))  # fmt: skip
+    res = evaluate(EvalConfig(run=tmp_path / "run", shards=shards, output=tmp_path / "o", split="test",
+                              models=["hold_r"], baselines=["pixel"], counterfactuals=1))  # fmt: skip
+    fs = FrameShards(shards)
+    other = lambda c: c.replace("c0", "cX").replace("c1", "c0").replace("cX", "c1")
+    test_ids = [c for c in clips if splits[c] == "test"]
+    expected = np.mean([value_order_correlation(PixelDistance(16).reward(fs.frames(c), fs.frames(other(c))[-1]))
+                        for c in test_ids])  # fmt: skip
+    m = res["metrics"]
+    assert m["models"]["pixel"]["cross_view_voc"] == pytest.approx(expected)
+    assert m["models"]["pixel"]["n_cross_view_pairs"] == 4
+    assert m["camera_seen_in_training"] == {"c0": True, "c1": False}

@@ -120,6 +120,17 @@ def choose_counterfactuals(df: pd.DataFrame, k: int, seed: int) -> list[tuple[li
     return out
 
 
+def cross_view_goals(df: pd.DataFrame, k: int) -> list[list[int]]:
+    """For each clip: up to K other clips of the same source video seen from another view (the same episode,
+    another camera): their last frames are the goals of ``cross_view_voc``."""
+    sources, views = clip_sources(df), clip_views(df)
+    out = []
+    for i in range(len(df)):
+        pool = np.flatnonzero((sources == sources[i]) & (views != views[i]))
+        out.append([int(j) for j in pool[:k]])
+    return out
+
+
 def run_resolution(run: Path, default: int = 64) -> int:
     """The input resolution the run's models were trained at (baselines are scored at the same one)."""
     import yaml
@@ -189,6 +200,8 @@ def metrics_for(curves: list[dict]) -> dict:
     per_clip = {
         "voc": ([value_order_correlation(t) for t in true], None),
         "voc_other_goal": ([np.mean([value_order_correlation(h) for h in hs]) if hs else np.nan for hs in hard], None),
+        "cross_view_voc": ([np.mean([value_order_correlation(x) for x in xs]) if len(xs) else np.nan
+                            for xs in (c.get("cross", []) for c in curves)], None),
         "cf_auroc": ([per_clip_paired_auroc(t, c) for t, c in zip(true, cf)], None),
         "cf_auroc_same_label": ([per_clip_paired_auroc(t, h) for t, h in zip(true, hard)], None),
         "cf_margin": ([per_clip_margin(t, c) / scale for t, c in zip(true, cf)], None),
@@ -199,7 +212,8 @@ def metrics_for(curves: list[dict]) -> dict:
         out[key], out[f"{key}_ci"] = _stat(values, weights)
     out["cf_auroc_pooled"] = pooled_cf_auroc(true, cf)
     out.update({"n_clips": len(true), "n_counterfactuals": int(sum(len(c) + len(h) for c, h in zip(cf, hard))),
-                "n_other_goal_pairs": int(sum(len(h) for h in hard))})  # fmt: skip
+                "n_other_goal_pairs": int(sum(len(h) for h in hard)),
+                "n_cross_view_pairs": int(sum(len(c.get("cross", [])) for c in curves))})  # fmt: skip
     return out
 
 
@@ -212,6 +226,7 @@ def evaluate(cfg: EvalConfig) -> dict:
     models = load_models(cfg, resolution)
     cache = ClipCache(shards, size=resolution)  # every clip at the models' resolution: any sizes can batch
     cfs = choose_counterfactuals(df, cfg.counterfactuals, cfg.seed)
+    cross = cross_view_goals(df, cfg.counterfactuals)
     notes = [f"counterfactual metrics leave out the last {TAIL_FRACTION:.0%} of each clip (at least one frame): "
              "the goal frame and its near-copies"]  # fmt: skip
     fingerprint, selected = selection_clips(cfg.run)
@@ -229,11 +244,13 @@ def evaluate(cfg: EvalConfig) -> dict:
     for i, row in df.iterrows():
         frames = cache(row["clip_id"])
         other, same = cfs[i]
-        goals = np.stack([frames[-1]] + [cache(df.loc[j, "clip_id"])[-1] for j in other + same])
+        goals = np.stack([frames[-1]] + [cache(df.loc[j, "clip_id"])[-1] for j in other + same + cross[i]])
+        n_o, n_s = len(other), len(same)
         for name, model in models.items():
             r = score_clip(model, frames, goals)
-            curves[name].append({"clip_id": row["clip_id"], "true": r[0], "cf": r[1 : 1 + len(other)],
-                                 "hard": r[1 + len(other) :], "cf_ids": [df.loc[j, "clip_id"] for j in other],
+            curves[name].append({"clip_id": row["clip_id"], "true": r[0], "cf": r[1 : 1 + n_o],
+                                 "hard": r[1 + n_o : 1 + n_o + n_s], "cross": r[1 + n_o + n_s :],
+                                 "cf_ids": [df.loc[j, "clip_id"] for j in other],
                                  "hard_ids": [df.loc[j, "clip_id"] for j in same]})  # fmt: skip
             bar.update(1)
     bar.close()
@@ -247,6 +264,9 @@ def evaluate(cfg: EvalConfig) -> dict:
         groups["by_camera"] = df["camera"].fillna("").astype(str).to_numpy()
     groups["by_task"] = clip_classes(df)
     seen = trained_labels(cfg.run)
+    seen_cams = trained_cameras(cfg.run)
+    if seen_cams is not None and "by_camera" in groups:
+        result["camera_seen_in_training"] = {c: c in seen_cams for c in sorted(set(groups["by_camera"]))}
     if seen is not None:
         groups["by_seen_task"] = np.where(np.isin(clip_classes(df), list(seen)), "seen", "unseen")
         if "by_camera" in groups:  # e.g. "seen/corner2": trained tasks from an unseen view
@@ -259,6 +279,22 @@ def evaluate(cfg: EvalConfig) -> dict:
             if len(sel) >= 1:
                 result[key][v] = {m: metrics_for([c[j] for j in sel]) for m, c in curves.items()}
     return {"metrics": result, "curves": curves, "clips": df, "cache": cache}
+
+
+def trained_cameras(run: Path) -> set[str] | None:
+    """Cameras of the run's training clips (from its config, else its training manifest); None if unknown."""
+    import yaml
+
+    for cfg_path in sorted(run.glob("*/config.yaml")):
+        meta = yaml.safe_load(cfg_path.read_text()) or {}
+        if meta.get("train_cameras") is not None:
+            return set(meta["train_cameras"])
+        shards = Path(meta.get("train", {}).get("shards", ""))
+        if (shards / "manifest.parquet").exists():
+            df = pd.read_parquet(shards / "manifest.parquet")
+            if "camera" in df:
+                return set(df.loc[df["split"] == "train", "camera"].dropna().astype(str))
+    return None
 
 
 def trained_labels(run: Path) -> set[str] | None:

@@ -12,8 +12,9 @@ import numpy as np
 
 from vidreward.eval.metrics import goal_tail
 
-METRIC_COLUMNS = ["voc", "voc_other_goal", "cf_auroc", "cf_auroc_same_label", "cf_margin", "misorder_rate"]
-COUNT_COLUMNS = ["n_clips", "n_other_goal_pairs", "n_counterfactuals"]
+METRIC_COLUMNS = ["voc", "voc_other_goal", "cross_view_voc", "cf_auroc", "cf_auroc_same_label", "cf_margin",
+                  "misorder_rate"]  # fmt: skip
+COUNT_COLUMNS = ["n_clips", "n_other_goal_pairs", "n_cross_view_pairs", "n_counterfactuals"]
 LOWER_IS_BETTER = {"misorder_rate"}
 BASELINE_NAMES = ("pixel", "random_encoder")
 # One colour per kind of goal in every plot: the true goal bold blue, same-task goals orange, other-task grey.
@@ -208,9 +209,12 @@ def write_report(out: Path, result: dict, argv: list[str] | None = None) -> None
              "goal vs under a counterfactual goal); `voc_other_goal` is VOC with the last frame of another episode "
              "of the same task as the goal, as in RL. Definitions: `vidreward/eval/metrics.py`.", "",
              "## All evaluated clips", "", *table(m["models"]), ""]  # fmt: skip
+    seen_cams = m.get("camera_seen_in_training", {})
     for key in ("by_seen_task_camera", "by_seen_task", "by_camera", "by_task"):
         for group, models in m.get(key, {}).items():
-            lines += [f"## {key.removeprefix('by_').replace('_', ' ')}: {group}", "", *table(models), ""]
+            cam = group.split("/")[-1] if key in ("by_camera", "by_seen_task_camera") else None
+            mark = f" ({'seen' if seen_cams[cam] else 'unseen'} camera)" if cam in seen_cams else ""
+            lines += [f"## {key.removeprefix('by_').replace('_', ' ')}: {group}{mark}", "", *table(models), ""]
     lines += ["## Plots", "", "![curves](curves.png)", "", "![summary](summary.png)", "",
               "Open the curves with every frame in Rerun: `rerun reward_curves.rrd`.", ""]  # fmt: skip
     (out / "report.md").write_text("\n".join(lines))

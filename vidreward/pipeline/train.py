@@ -112,6 +112,12 @@ def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, se
     return list(df.loc[train_mask, "clip_id"]), list(df.loc[val_mask, "clip_id"])
 
 
+def train_cameras(shards: FrameShards, train_ids: list[str]) -> list[str]:
+    """Cameras the training clips were shot from (eval marks the others as unseen views)."""
+    rows = shards.clips.set_index("clip_id").loc[train_ids]
+    return sorted(set(rows["camera"].dropna().astype(str))) if "camera" in rows else []
+
+
 def git_commit() -> str:
     try:
         here = Path(__file__).resolve().parent
@@ -197,6 +203,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
                 "model_config": model.cfg.to_dict(), "git_commit": git_commit(),
                 "manifest_fingerprint": shards.fingerprint(), "train_clips": len(train_ids), "val_clips": len(val_ids),
                 "train_labels": sorted(set(clip_classes(shards.clips.set_index("clip_id").loc[train_ids]))),
+                "train_cameras": train_cameras(shards, train_ids),
                 "selection_clips": sorted(val_ids), "world_size": world}  # fmt: skip
         (out / "config.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     ddp = model
