@@ -35,3 +35,30 @@ def test_one_source_video_is_an_error(tmp_path):
     shards = write_frame_shards(tmp_path, clips, columns={"source_video": {c: "same" for c in clips}})
     with pytest.raises(ValueError, match="one source video"):
         ClipGroupSampler(shards, list(clips), groups=2, frames_per_group=2)
+
+
+def test_multi_view_groups_share_time_and_differ_in_view(tmp_path):
+    """Two synchronized views per episode: a cross-view group's positives are the other view's frames at the
+    anchors' time indices, and its goal is the other view's last frame."""
+    clips, cols = {}, {"source_video": {}, "camera": {}}
+    for e in range(4):
+        for v, shade in (("a", 0), ("b", 128)):  # view b: pixel value = 128 + frame index, view a: frame index
+            cid = f"e{e}{v}"
+            clips[cid] = np.stack([np.full((8, 8, 3), shade + t * 10 + e, np.uint8) for t in range(10)])
+            cols["source_video"][cid], cols["camera"][cid] = f"e{e}", v
+    shards = write_frame_shards(tmp_path, clips, {c: "t" for c in clips}, columns=cols)
+    sampler = ClipGroupSampler(shards, list(clips), groups=8, frames_per_group=6, cross_view_prob=1.0)
+    batch = sampler.batch(0)
+    frames, times = batch["frames"].numpy()[..., 0, 0, 0].astype(int), batch["times"].numpy()
+    assert batch["cross_view"].all()
+    for g in range(8):
+        anchors, positives = frames[g, :3], frames[g, 3:]
+        assert ((anchors >= 128) != (positives >= 128)).all()  # the other view
+        np.testing.assert_array_equal(anchors % 128 // 10, positives % 128 // 10)  # the same time index
+        np.testing.assert_allclose(times[g, :3], times[g, 3:])
+        goal = int(batch["goal"][g, 0, 0, 0])
+        assert (goal >= 128) != (anchors[0] >= 128) and goal % 128 // 10 == 9  # other view's last frame
+    single = ClipGroupSampler(shards, list(clips), groups=8, frames_per_group=6, cross_view_prob=0.0).batch(0)
+    assert not single["cross_view"].any()
+    with pytest.raises(ValueError, match="cross-view probability"):
+        ClipGroupSampler(shards, list(clips), groups=8, frames_per_group=6, cross_view_prob=1.5)

@@ -2,8 +2,6 @@
 and read back, against the same episode replayed action by action in the RL env (rendered at the demos'
 size, then the shards' resize and JPEG round trip)."""
 
-import json
-
 import numpy as np
 import pytest
 from factories import write_frame_shards  # noqa: F401  (sets MUJOCO_GL before MuJoCo loads)

@@ -56,11 +56,18 @@ class ClipGroupSampler(IterableDataset):
     episode, overlapping windows of one Ego4D video): those would be negatives that show the same event. They
     share the anchor's view (``clip_views``: pose, else camera) wherever such a clip exists, so a
     discriminator cannot tell positives from negatives by the viewpoint.
+
+    Multi-view (``cross_view_prob``, where the data has several synchronized views of an episode: clips of
+    one source video seen from different views): a group's goal becomes the last frame of the same episode
+    seen from another view (cross-view goals for ranking, HOLD-R and the discriminator's positives), and its
+    positives become that view's frames at the anchors' own time indices (multi-view TCN, Sermanet et al.:
+    same moment, other camera). ``cross_view`` in the batch says which groups were built so.
     """
 
     def __init__(self, shards_root, clip_ids: list[str], groups: int = 16, frames_per_group: int = 8,
                  seed: int = 0, start_step: int = 0, rank: int = 0, hard_fraction: float = 0.5,
-                 pos_window_s: float = 0.2, max_cached_clips: int = 100_000, size: int | None = None):  # fmt: skip
+                 pos_window_s: float = 0.2, max_cached_clips: int = 100_000, size: int | None = None,
+                 cross_view_prob: float = 0.0):  # fmt: skip
         if groups < 2 or groups % 2:
             raise ValueError(f"groups per batch must be even and >= 2, got {groups}")
         if frames_per_group < 2 or frames_per_group % 2:
@@ -71,6 +78,9 @@ class ClipGroupSampler(IterableDataset):
         self.groups, self.k, self.seed, self.start_step, self.rank = groups, frames_per_group, seed, start_step, rank
         self.hard_fraction, self.pos_window_s, self.max_cached = hard_fraction, pos_window_s, max_cached_clips
         self.size = size  # frames resized to size x size (the model's resolution) so any clips can batch
+        if not 0.0 <= cross_view_prob <= 1.0:
+            raise ValueError(f"cross-view probability must be in [0, 1], got {cross_view_prob}")
+        self.cross_view_prob = cross_view_prob
         shards = FrameShards(shards_root)
         rows = shards.clips.set_index("clip_id").loc[self.clip_ids]
         self.labels = clip_classes(rows)
@@ -88,6 +98,9 @@ class ClipGroupSampler(IterableDataset):
             peers = other[self.labels[other] == self.labels[i]] if self.labels[i] != "" else other[:0]
             self.others.append(_same_view_first(other, views, views[i]))
             self.peers.append(_same_view_first(peers, views, views[i]))
+        # Other views of the same episode (synchronized clips of one source video).
+        self.siblings = [by_source[self.sources[i]][views[by_source[self.sources[i]]] != views[i]] for i in idx]
+        self.multi_view = any(len(sib) for sib in self.siblings)
         self._cache: ClipCache | None = None
 
     def cache(self) -> ClipCache:
@@ -112,7 +125,7 @@ class ClipGroupSampler(IterableDataset):
         rng = np.random.default_rng([self.seed, step, self.rank])
         idx, same = self.choose_clips(rng)
         h = self.k // 2
-        frames, times, goals, goal_times, starts = [], [], [], [], []
+        frames, times, goals, goal_times, starts, cross = [], [], [], [], [], []
         for i in idx:
             clip = self.cache()(self.clip_ids[i])
             n, fps = len(clip), self.fps[i]
@@ -121,12 +134,23 @@ class ClipGroupSampler(IterableDataset):
             offsets = rng.integers(1, w + 1, size=h) * rng.choice([-1, 1], size=h)
             pos = anchors + offsets
             pos = np.where((pos < 0) | (pos >= n), anchors - offsets, pos).clip(0, n - 1)
-            sel = np.concatenate([anchors, pos])
-            frames.append(clip[sel])
-            times.append(sel / fps)
-            goals.append(clip[-1])
+            sibs = self.siblings[i]
+            if len(sibs) and rng.random() < self.cross_view_prob:
+                other = self.cache()(self.clip_ids[int(sibs[rng.integers(len(sibs))])])
+                same_t = anchors.clip(0, len(other) - 1)  # the same moments, seen from the other view
+                frames.append(np.concatenate([clip[anchors], other[same_t]]))
+                times.append(np.concatenate([anchors, same_t]) / fps)
+                goal, goal_t = other[-1], (len(other) - 1) / fps
+                cross.append(True)
+            else:
+                sel = np.concatenate([anchors, pos])
+                frames.append(clip[sel])
+                times.append(sel / fps)
+                goal, goal_t = clip[-1], (n - 1) / fps
+                cross.append(False)
+            goals.append(goal)
+            goal_times.append(goal_t)
             starts.append(clip[0])
-            goal_times.append((n - 1) / fps)
         return {
             "frames": torch.from_numpy(np.stack(frames)),
             "times": torch.from_numpy(np.stack(times).astype(np.float32)),
@@ -134,6 +158,7 @@ class ClipGroupSampler(IterableDataset):
             "goal_time": torch.tensor(goal_times, dtype=torch.float32),
             "start": torch.from_numpy(np.stack(starts)),
             "same_label": torch.from_numpy(same),
+            "cross_view": torch.tensor(cross),
             "step": torch.tensor(step),
         }
 

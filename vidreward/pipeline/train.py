@@ -60,6 +60,7 @@ class TrainConfig:
     encoder: str = "conv"  # conv | resnet18 | resnet50
     pretrained_path: str | None = None  # local torchvision weights for resnet encoders
     augment: bool = True
+    cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
     val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split
@@ -81,6 +82,8 @@ class TrainConfig:
             raise ValueError("--device cuda asked for, but no CUDA device is available")
         if self.val_every < 1:
             raise ValueError("--val-every must be positive")
+        if not 0.0 <= self.cross_view_prob <= 1.0:
+            raise ValueError(f"--cross-view-prob must be in [0, 1], got {self.cross_view_prob}")
 
     def model_config(self) -> ModelConfig:
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
@@ -213,7 +216,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         )
     sampler = ClipGroupSampler(cfg.shards, train_ids, cfg.groups, cfg.frames_per_group, seed=cfg.seed,
                                start_step=start, rank=rank, pos_window_s=mcfg.pos_window_s,
-                               size=cfg.resolution)  # fmt: skip
+                               size=cfg.resolution, cross_view_prob=cfg.cross_view_prob)  # fmt: skip
     loader = DataLoader(sampler, batch_size=None, num_workers=cfg.num_workers,
                         persistent_workers=False, prefetch_factor=4 if cfg.num_workers else None)  # fmt: skip
     validator = Validator(shards, val_ids, cfg.val_clips, cfg.seed, cfg.resolution) if rank == 0 and val_ids else None

@@ -28,6 +28,8 @@ def _train(p):
     p.add_argument("--encoder", default="conv", choices=["conv", "resnet18", "resnet50"])
     p.add_argument("--pretrained-path", default=None, help="local torchvision state_dict for resnet encoders")
     p.add_argument("--no-augment", action="store_true")
+    p.add_argument("--cross-view-prob", type=float, default=0.5,
+                   help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
     p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
     p.add_argument("--threads", type=int, default=None)
@@ -50,7 +52,8 @@ def _train(p):
             shards=a.shards, output=a.output, models=a.models, steps=a.steps, groups=groups,
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
-            augment=not a.no_augment, alpha=a.alpha, holdout_labels=a.holdout_labels, resume=a.resume,
+            augment=not a.no_augment, cross_view_prob=a.cross_view_prob, alpha=a.alpha,
+            holdout_labels=a.holdout_labels, resume=a.resume,
             force=a.force, threads=a.threads,
         )  # fmt: skip
         try:
