@@ -31,7 +31,7 @@ setup: .venv/.deps-stamp
 # --- data: Meta-World expert clips in the SSv2 layout, then 10 fps frame shards ---------------------
 $(DATA)/demos/labels/train.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 \
-		--camera-jitter 10 --poses-per-camera 3 --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
+		--camera-jitter 10 --poses-per-camera 3 --episodes-per-pose 2 --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
 
 # Held-out clips never trained on nor selected on (all in test.json): new episodes from the canonical corner
 # view, unseen cameras (corner2, egocentric gripperPOV) and unseen tasks. No jitter here: a counterfactual

@@ -4,7 +4,7 @@ import numpy as np
 
 from vidreward.datasets import FrameShards
 from vidreward.datasets.metaworld_render import Jitter, jitter_pose
-from vidreward.pipeline.render_demos import RenderConfig, episode_split, run_render
+from vidreward.pipeline.render_demos import RenderConfig, camera_pose, episode_split, run_render
 from vidreward.pipeline.shards import ShardsConfig, run_shards
 
 
@@ -77,3 +77,16 @@ def test_train_validation_test_episodes(tmp_path):
     assert [episode_split(e, cfg) for e in range(10)] == ["train"] * 7 + ["validation"] + ["test"] * 2
     with pytest.raises(ValueError, match="must not exceed 1"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], val_fraction=0.6, test_fraction=0.6)
+
+
+def test_pose_groups_are_shared_across_tasks_and_pair_consecutive_episodes(tmp_path):
+    cfg = RenderConfig(output=tmp_path, tasks=["reach-v3"], episodes=10, camera_jitter=10, poses_per_camera=3,
+                       val_fraction=0.1, test_fraction=0.2)  # fmt: skip
+    poses = [camera_pose(cfg, "corner", e, episode_seed_=1000 + e) for e in range(10)]
+    assert [p for p, _ in poses] == [f"corner/p{k}" for k in (0, 0, 1, 1, 2, 2, 0, 0, 1, 1)]
+    assert poses[0][1] == poses[6][1] != poses[2][1]  # the same pose, the same jitter, whatever the episode seed
+    assert poses[8][0] == poses[9][0]  # the two test episodes share a pose: a pose-matched same-task pair
+    assert camera_pose(cfg, "corner", 0, 5)[1] != camera_pose(cfg, "corner3", 0, 5)[1]
+    flat = RenderConfig(output=tmp_path, tasks=["reach-v3"], camera_jitter=10)
+    assert camera_pose(flat, "corner", 3, 77)[0] == "corner/s77"  # a pose per episode without K
+    assert camera_pose(RenderConfig(output=tmp_path, tasks=["reach-v3"]), "corner", 3, 77)[0] == "corner"

@@ -53,6 +53,8 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--camera-jitter", type=float, default=0.0, help="max random camera perturbation (degrees)")
     p.add_argument("--poses-per-camera", type=int, default=0,
                    help="K jittered poses per camera shared across episodes and tasks (0: one per episode)")  # fmt: skip
+    p.add_argument("--episodes-per-pose", type=int, default=2,
+                   help="with --poses-per-camera: consecutive episodes sharing a pose")  # fmt: skip
     p.add_argument("--size", type=int, default=128, help="frame size in pixels (square)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="share of episodes in validation.json")
     p.add_argument("--test-fraction", type=float, default=0.0,
@@ -66,7 +68,8 @@ def _render_demos(p: argparse.ArgumentParser):
 
         cfg = RenderConfig(
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
-            camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera, size=a.size, val_fraction=a.val_fraction,
+            camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
+            episodes_per_pose=a.episodes_per_pose, size=a.size, val_fraction=a.val_fraction,
             test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip
         _check_writable(cfg.output)

@@ -80,8 +80,10 @@ class RenderConfig:
     seed: int = 0  # base seed; each episode's seed derives from (seed, task, episode)
     cameras: list[str] = field(default_factory=lambda: ["corner", "corner3"])  # one clip per camera
     camera_jitter: float = 0.0  # max random camera perturbation in degrees (see Jitter.sample)
-    poses_per_camera: int = 0  # K > 0: K jittered poses per camera, episode e uses pose e % K in every task
-    # (so same-task and other-task negatives can share the positive's viewpoint); 0: a pose per episode
+    poses_per_camera: int = 0  # K > 0: K jittered poses per camera shared by every task (so same-task and
+    # other-task negatives can share the positive's viewpoint); 0: a pose per episode
+    episodes_per_pose: int = 2  # with K: episode e uses pose (e // M) % K, so consecutive episodes pair up
+    # (a validation or test split of two episodes per task still has a same-pose pair)
     size: int = 128  # rendered frame size (square)
     val_fraction: float = 0.2  # share of episodes per task listed in validation.json (checkpoint selection)
     test_fraction: float = 0.0  # share of episodes per task listed in test.json (reported, never selected on)
@@ -110,8 +112,8 @@ class RenderConfig:
             raise ValueError("--size must be at least 16")
         if self.workers < 1:
             raise ValueError(f"--workers must be at least 1, got {self.workers}")
-        if self.poses_per_camera < 0:
-            raise ValueError(f"--poses-per-camera must be >= 0, got {self.poses_per_camera}")
+        if self.poses_per_camera < 0 or self.episodes_per_pose < 1:
+            raise ValueError("--poses-per-camera must be >= 0 and --episodes-per-pose >= 1")
         if self.lerobot is not None:
             self.lerobot = Path(self.lerobot)
 
@@ -122,12 +124,12 @@ def episode_seed(seed: int, task: str, episode: int, attempt: int) -> int:
 
 def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int) -> tuple[str, Jitter]:
     """(pose id, jitter) of ``camera`` for ``episode``. With ``poses_per_camera`` K the pose depends only on
-    (seed, camera, episode % K), shared by every task; without it each episode has its own; without jitter
-    every clip of a camera shares the named pose."""
+    (seed, camera, (episode // episodes_per_pose) % K), shared by every task; without it each episode has its
+    own; without jitter every clip of a camera shares the named pose."""
     if cfg.camera_jitter <= 0:
         return camera, Jitter()
     if cfg.poses_per_camera > 0:
-        k = episode % cfg.poses_per_camera
+        k = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera
         return f"{camera}/p{k}", Jitter.sample(cfg.camera_jitter, cfg.seed * 1_000_003 + 7919 * k + 1, camera)
     return f"{camera}/s{episode_seed_}", Jitter.sample(cfg.camera_jitter, episode_seed_, camera)
 

@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
-from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views
 from vidreward.eval.metrics import mean_voc, paired_cf_auroc
 from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelConfig, build_model
 from vidreward.models.encoder import EncoderConfig
@@ -137,7 +137,8 @@ def git_commit() -> str:
 class Validator:
     """Scores validation clips: VOC with the true goal, or (``val/auroc``) the paired counterfactual AUROC of
     each clip's frames under its own goal against the goal of another episode of the same class where there
-    is one (never the same source video); the hard case, so the metric does not saturate at once."""
+    is one (never the same source video), from the same view where there is one; the hard case, so the metric
+    does not saturate at once."""
 
     def __init__(self, shards: FrameShards, clip_ids: list[str], n: int, seed: int, size: int):
         rng = np.random.default_rng(seed)
@@ -145,12 +146,14 @@ class Validator:
         cache = ClipCache(shards, size=size)
         self.clips = [cache(c) for c in ids]
         rows = shards.clips.set_index("clip_id").loc[ids].reset_index()
-        classes, sources = clip_classes(rows), clip_sources(rows)
+        classes, sources, views = clip_classes(rows), clip_sources(rows), clip_views(rows)
         self.other = []
         for i in range(len(ids)):
             pool = np.flatnonzero(sources != sources[i])
             same = pool[classes[pool] == classes[i]]
             pool = same if len(same) else pool
+            same_view = pool[views[pool] == views[i]]  # the viewpoint must not give the answer away
+            pool = same_view if len(same_view) else pool
             self.other.append(int(rng.choice(pool)) if len(pool) else None)
 
     def __call__(self, model, device: str) -> dict:
