@@ -44,7 +44,7 @@ def main() -> None:
             page.screenshot(path=str(a.png))
             browser.close()
     finally:
-        server.terminate()
+        server.kill()  # the viewer keeps serving after SIGTERM
         server.wait(timeout=10)
     print(f"screenshot: {a.png}")
 

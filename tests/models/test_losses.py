@@ -148,3 +148,24 @@ def test_augmentation_is_per_sample_and_identity_when_off():
     off = Preprocess(EncoderConfig(resolution=16, crop_scale=1.0, shift_pad=0, color_jitter=0.0))
     torch.testing.assert_close(off(frames, augment=True), off(frames), atol=1e-5, rtol=0)
     assert torch.equal(pre(frames), Preprocess(EncoderConfig(resolution=16, augment=False))(frames, augment=True))
+
+
+def test_ranking_reward_anchored_on_the_episode_start():
+    """With the episode's first frame, the ranking reward is log sigmoid(u(s, g) - u(s_0, g)): log 1/2 at s_0."""
+    from vidreward.models.frozen import FrozenReward, Rank2RewardCombined
+
+    torch.manual_seed(0)
+    rank = FrozenReward(build_model("ranking", tiny_cfg()))
+    frames = tiny_batch()["frames"][0].numpy()  # (4, 16, 16, 3)
+    goal, start = frames[-1], np.repeat(frames[:1], 4, 0)
+    anchored = rank.reward(frames, goal, start)
+    assert anchored[0] == pytest.approx(np.log(0.5), abs=1e-5)
+    with torch.no_grad():
+        m = rank.model
+        u = m.utility(m.encode(torch.from_numpy(frames)), m.encode(torch.from_numpy(goal[None])).expand(4, -1))
+    expected = torch.nn.functional.logsigmoid(u - u[0]).numpy()
+    np.testing.assert_allclose(anchored, expected, atol=1e-5)
+    np.testing.assert_allclose(rank.reward(frames, goal), torch.nn.functional.logsigmoid(u).numpy(), atol=1e-5)
+    disc = FrozenReward(build_model("discriminator", tiny_cfg()))
+    combined = Rank2RewardCombined(rank, disc, 0.5)
+    np.testing.assert_allclose(combined.reward(frames, goal, start), anchored + 0.5 * disc.reward(frames, goal), atol=1e-5)

@@ -34,10 +34,13 @@ class FrozenReward:
         self.batch_size = batch_size
         self.name = name or model.name
         self.needs_goal = model.needs_goal
+        self.anchored = model.name == "ranking"  # reward_from_features takes the episode start's features
 
     @torch.no_grad()
-    def reward(self, frames, goal=None) -> np.ndarray:
-        """``frames`` (B, H, W, 3) uint8; ``goal`` (H, W, 3), (B, H, W, 3) uint8 or None -> (B,) float32."""
+    def reward(self, frames, goal=None, start=None) -> np.ndarray:
+        """``frames`` (B, H, W, 3) uint8; ``goal`` (H, W, 3), (B, H, W, 3) uint8 or None -> (B,) float32.
+        ``start`` (B, H, W, 3): each frame's episode start ``s_0``, for models anchored on it (ranking: Rank2Reward
+        ``u(s_0) = 0``); ignored by the others."""
         frames = _as_tensor(frames, self.device)
         if frames.ndim != 4 or frames.shape[-1] != 3:
             raise ValueError(f"frames must be (B, H, W, 3), got {tuple(frames.shape)}")
@@ -60,7 +63,11 @@ class FrozenReward:
                 fg = fg_single.expand(fs.shape[0], -1)
             else:
                 fg = self.model.encode(goal[i : i + self.batch_size])
-            out.append(self.model.reward_from_features(fs, fg))
+            if start is not None and self.anchored:
+                f0 = self.model.encode(_as_tensor(start[i : i + self.batch_size], self.device))
+                out.append(self.model.reward_from_features(fs, fg, f0))
+            else:
+                out.append(self.model.reward_from_features(fs, fg))
         return torch.cat(out).float().cpu().numpy() if out else np.zeros(0, np.float32)
 
     @torch.no_grad()
@@ -87,8 +94,8 @@ class Rank2RewardCombined:
         self.name = "rank2reward"
         self.needs_goal = ranking.needs_goal or discriminator.needs_goal
 
-    def reward(self, frames, goal=None) -> np.ndarray:
-        return self.ranking.reward(frames, goal) + self.alpha * self.discriminator.reward(frames, goal)
+    def reward(self, frames, goal=None, start=None) -> np.ndarray:
+        return self.ranking.reward(frames, goal, start) + self.alpha * self.discriminator.reward(frames, goal)
 
     def reward_matrix(self, frames, goals) -> np.ndarray:
         return self.ranking.reward_matrix(frames, goals) + self.alpha * self.discriminator.reward_matrix(frames, goals)

@@ -8,6 +8,8 @@ The anchor ``u(s_0, g) = 0`` (Sec. IV-A): the Bradley-Terry loss is unchanged wh
 constant that depends on ``g``, so without it how far ``log p_RF`` saturates, and its weight against
 ``alpha * logit D`` in Eq. 5, would be arbitrary per goal. We add ``anchor_weight * u(s_0, g)^2`` on each
 clip's first frame ``s_0``, so ``log p_RF(s_0, g) = log 1/2`` and the reward reads "progress over the start".
+Where the caller knows the episode's own first frame (RL: the reset frame), ``reward(frames, goal, start)``
+anchors exactly: ``log sigmoid(u(s, g) - u(s_0, g))``.
 """
 
 from __future__ import annotations
@@ -55,5 +57,9 @@ class Ranking(RewardModel):
             metrics["u_start"] = u0.abs().mean().detach()
         return loss, metrics
 
-    def reward_from_features(self, fs, fg):
-        return F.logsigmoid(self.utility(fs, fg))
+    def reward_from_features(self, fs, fg, f0=None):
+        """``log p_RF(s, g)``; with start features ``f0`` (B, F), anchored on them: ``log sigmoid(u(s,g) - u(s_0,g))``."""
+        u = self.utility(fs, fg)
+        if f0 is not None:
+            u = u - self.utility(f0, fg)
+        return F.logsigmoid(u)

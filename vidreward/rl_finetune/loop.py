@@ -284,7 +284,7 @@ class Trainer:
                     self._pending -= 1
             next_state, env_r, succ, next_frame = self.env.step_wait()
             t1 = time.perf_counter()
-            base = self.reward_fn.base(next_frame, env_r, succ)
+            base = self.reward_fn.base(next_frame, env_r, succ, start=frame)  # frame: the reset frames (s_0)
             t_reward += time.perf_counter() - t1
             success |= succ
             ret_env += env_r

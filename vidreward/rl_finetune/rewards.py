@@ -75,7 +75,10 @@ class RewardFunction:
                 )
             self.scale = scale
 
-    def base(self, frames: np.ndarray, env_reward: np.ndarray, success: np.ndarray) -> np.ndarray:
+    def base(self, frames: np.ndarray, env_reward: np.ndarray, success: np.ndarray, start: np.ndarray | None = None
+             ) -> np.ndarray:  # fmt: skip
+        """Collection-time reward of ``frames`` (E, H, W, 3); ``start``: each env's episode reset frame, Rank2Reward's
+        ``s_0`` for the ranking term."""
         name = self.spec.name
         if name == "sparse":
             return success.astype(np.float32)
@@ -85,7 +88,8 @@ class RewardFunction:
             return self.pixel.reward(frames, self.goal)
         if name in MODEL_REWARDS:
             goal = self.goal if getattr(self.model, "needs_goal", True) else None
-            r = self.model.reward(frames, goal) / self.scale
+            r = (self.model.reward(frames, goal, start) if start is not None and name in ("ranking", "rank2reward")
+                 else self.model.reward(frames, goal)) / self.scale  # fmt: skip
             if self.spec.plus_sparse:
                 r = r + success.astype(np.float32)
             return r.astype(np.float32)
