@@ -14,7 +14,7 @@ import torch
 from torch.utils.data import IterableDataset, get_worker_info
 
 from vidreward.datasets.image import resize_frames
-from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views, same_view_first
 
 
 class ClipCache:
@@ -40,12 +40,6 @@ class ClipCache:
         if len(self._cache) > self.max_clips:
             self._cache.popitem(last=False)
         return frames
-
-
-def _same_view_first(pool: np.ndarray, views: np.ndarray, view: str) -> np.ndarray:
-    """The clips of ``pool`` seen from ``view``, or the whole pool when there are none (or views are unknown)."""
-    same = pool[views[pool] == view] if view != "" else pool[:0]
-    return same if len(same) else pool
 
 
 class ClipGroupSampler(IterableDataset):
@@ -96,8 +90,8 @@ class ClipGroupSampler(IterableDataset):
         for i in idx:
             other = np.setdiff1d(idx, by_source[self.sources[i]], assume_unique=True)
             peers = other[self.labels[other] == self.labels[i]] if self.labels[i] != "" else other[:0]
-            self.others.append(_same_view_first(other, views, views[i]))
-            self.peers.append(_same_view_first(peers, views, views[i]))
+            self.others.append(same_view_first(other, views, views[i]))
+            self.peers.append(same_view_first(peers, views, views[i]))
         # Other views of the same episode (synchronized clips of one source video).
         self.siblings = [by_source[self.sources[i]][views[by_source[self.sources[i]]] != views[i]] for i in idx]
         self.multi_view = any(len(sib) for sib in self.siblings)

@@ -169,6 +169,13 @@ def clip_views(df: pd.DataFrame) -> np.ndarray:
     return np.full(len(df), "", dtype=object)
 
 
+def same_view_first(pool: np.ndarray, views: np.ndarray, view: str) -> np.ndarray:
+    """The clips of ``pool`` (indices) seen from ``view``, or the whole pool when there are none (or the view is
+    unknown): how negatives and counterfactual goals are drawn everywhere."""
+    same = pool[views[pool] == view] if view != "" else pool[:0]
+    return same if len(same) else pool
+
+
 class FrameShards:
     """Read access to a shard directory written by ``vidreward shards``.
 

@@ -19,7 +19,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from vidreward.datasets.sampler import ClipCache
-from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views, same_view_first
 from vidreward.eval.baselines import BASELINES
 from vidreward.eval.metrics import (
     TAIL_FRACTION,
@@ -101,7 +101,7 @@ def choose_counterfactuals(df: pd.DataFrame, k: int, seed: int) -> list[tuple[li
     task, as a policy's goal image would be."""
     rng = np.random.default_rng(seed)
     classes, sources = clip_classes(df), clip_sources(df)
-    cams = clip_views(df)  # the same pose (or camera) where there is one: the view never gives a goal away
+    views = clip_views(df)  # the same pose (or camera) where there is one: the view never gives a goal away
     out = []
     idx = np.arange(len(df))
     for i in range(len(df)):
@@ -113,8 +113,7 @@ def choose_counterfactuals(df: pd.DataFrame, k: int, seed: int) -> list[tuple[li
         same = idx[usable & (classes == classes[i])]
         picks = []
         for pool in (other, same):
-            pref = pool[cams[pool] == cams[i]]
-            pool = pref if len(pref) else pool
+            pool = same_view_first(pool, views, views[i])
             picks.append([int(j) for j in rng.choice(pool, size=min(k, len(pool)), replace=False)] if len(pool) else [])
         out.append((picks[0], picks[1]))
     return out

@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
-from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views
+from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views, same_view_first
 from vidreward.eval.metrics import mean_voc, paired_cf_auroc
 from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelConfig, build_model
 from vidreward.models.encoder import EncoderConfig
@@ -151,9 +151,7 @@ class Validator:
         for i in range(len(ids)):
             pool = np.flatnonzero(sources != sources[i])
             same = pool[classes[pool] == classes[i]]
-            pool = same if len(same) else pool
-            same_view = pool[views[pool] == views[i]]  # the viewpoint must not give the answer away
-            pool = same_view if len(same_view) else pool
+            pool = same_view_first(same if len(same) else pool, views, views[i])  # the view gives nothing away
             self.other.append(int(rng.choice(pool)) if len(pool) else None)
 
     def __call__(self, model, device: str) -> dict:
