@@ -169,3 +169,21 @@ def test_ranking_reward_anchored_on_the_episode_start():
     disc = FrozenReward(build_model("discriminator", tiny_cfg()))
     combined = Rank2RewardCombined(rank, disc, 0.5)
     np.testing.assert_allclose(combined.reward(frames, goal, start), anchored + 0.5 * disc.reward(frames, goal), atol=1e-5)
+
+
+def test_frozen_reward_memo_is_keyed_by_content():
+    """Goal and start features are memoised across calls (RL passes the same ones every step), by content."""
+    from vidreward.models.frozen import FrozenReward
+
+    torch.manual_seed(0)
+    rank = FrozenReward(build_model("ranking", tiny_cfg()))
+    frames = tiny_batch()["frames"][0].numpy()
+    goal = frames[-1].copy()
+    first = rank.reward(frames, goal)
+    np.testing.assert_array_equal(rank.reward(frames, goal), first)
+    goal[:] = 255 - goal  # the same array object, new content: encoded anew
+    changed = rank.reward(frames, goal)
+    assert not np.allclose(changed, first)
+    fresh = FrozenReward(rank.model).reward(frames, goal)
+    np.testing.assert_allclose(changed, fresh, atol=1e-6)
+    assert len(rank._memo) == 2

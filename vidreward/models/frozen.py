@@ -7,6 +7,7 @@ or ``RUN/rank2reward`` holding ``spec.yaml`` that names a ranking and a discrimi
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,21 @@ class FrozenReward:
         self.name = name or model.name
         self.needs_goal = model.needs_goal
         self.anchored = model.name == "ranking"  # reward_from_features takes the episode start's features
+        self._memo: dict = {}  # features of recently seen goal / start images (fixed for a whole RL episode)
+
+    def _encode_memo(self, images) -> torch.Tensor:
+        """Features of a small, repeatedly passed array (the RL goal image, the episodes' start frames), computed
+        once: RL calls ``reward`` every env step with the same goal and starts, and re-encoding them cost two of
+        every three encoder passes. Keyed by content, so a changed array is encoded anew."""
+        arr = np.ascontiguousarray(images) if not isinstance(images, torch.Tensor) else None
+        if arr is None or arr.nbytes > 1 << 20:
+            return self.model.encode(_as_tensor(images, self.device))
+        key = (arr.shape, hashlib.blake2b(arr.tobytes(), digest_size=16).digest())
+        if key not in self._memo:
+            if len(self._memo) >= 8:
+                self._memo.pop(next(iter(self._memo)))
+            self._memo[key] = self.model.encode(_as_tensor(arr, self.device))
+        return self._memo[key]
 
     @torch.no_grad()
     def reward(self, frames, goal=None, start=None) -> np.ndarray:
@@ -49,10 +65,9 @@ class FrozenReward:
         b = frames.shape[0]
         fg_single = None
         if goal is not None and self.needs_goal:
-            goal = _as_tensor(goal, self.device)
-            if goal.ndim == 3:
-                fg_single = self.model.encode(goal[None])  # encode a shared goal once
-            elif goal.shape[0] != b:
+            if np.ndim(goal) == 3:
+                fg_single = self._encode_memo(np.asarray(goal)[None] if not isinstance(goal, torch.Tensor) else goal[None])
+            elif len(goal) != b:
                 raise ValueError(f"{goal.shape[0]} goals for {b} frames")
         out = []
         for i in range(0, b, self.batch_size):
@@ -62,9 +77,9 @@ class FrozenReward:
             elif fg_single is not None:
                 fg = fg_single.expand(fs.shape[0], -1)
             else:
-                fg = self.model.encode(goal[i : i + self.batch_size])
+                fg = self.model.encode(_as_tensor(goal[i : i + self.batch_size], self.device))
             if start is not None and self.anchored:
-                f0 = self.model.encode(_as_tensor(start[i : i + self.batch_size], self.device))
+                f0 = self._encode_memo(start[i : i + self.batch_size])
                 out.append(self.model.reward_from_features(fs, fg, f0))
             else:
                 out.append(self.model.reward_from_features(fs, fg))
