@@ -1,11 +1,19 @@
 #!/bin/bash
-# RL speed side by side: oracle vs rank2reward (logit cache), render 128 (new default) vs 64 (old).
+# RL speed side by side on one machine: oracle vs rank2reward (D logit cache, memoised goal/start features),
+# rendering at 128 px + shard resize + JPEG (the default) vs raw 64 px. Needs `make train` (runs/default).
+# Writes bench/results/rl-speed/<run>/train.csv and prints "<run> <step>,<steps/s>,<reward share of step time>".
 cd "$(dirname "$0")/.."
-export MUJOCO_GL=egl HF_HUB_OFFLINE=1
-run() { name=$1; shift; rm -rf bench/results/rl-speed/$name; .venv/bin/vidreward rl --task drawer-open-v3 --steps 3000 --seed-steps 1000 --eval-every 3000 --eval-episodes 2 --log-every 1000 --reward-run runs/default --output bench/results/rl-speed/$name "$@" > bench/results/rl-speed/$name.log 2>&1; echo "$name $(tail -1 bench/results/rl-speed/$name/train.csv | cut -d, -f1-2)"; }
-mkdir -p bench/results/rl-speed
-run oracle128 --reward oracle
-run r2r128 --reward rank2reward
-run oracle64 --reward oracle --render-size 64
-run r2r128b --reward rank2reward
-run oracle128b --reward oracle
+export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
+out=bench/results/rl-speed
+run() {
+  name=$1; shift; rm -rf "$out/$name"
+  .venv/bin/vidreward rl --task drawer-open-v3 --steps 3000 --seed-steps 1000 --eval-every 3000 --eval-episodes 2 \
+    --log-every 1000 --reward-run runs/default --output "$out/$name" "$@" > "$out/$name.log" 2>&1
+  echo "$name $(tail -1 "$out/$name/train.csv" | cut -d, -f1-3)"
+}
+mkdir -p "$out"
+run oracle --reward oracle
+run rank2reward --reward rank2reward
+run oracle-b --reward oracle
+run rank2reward-b --reward rank2reward
+run oracle-render64 --reward oracle --render-size 64
