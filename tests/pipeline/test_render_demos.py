@@ -90,3 +90,18 @@ def test_pose_groups_are_shared_across_tasks_and_pair_consecutive_episodes(tmp_p
     flat = RenderConfig(output=tmp_path, tasks=["reach-v3"], camera_jitter=10)
     assert camera_pose(flat, "corner", 3, 77)[0] == "corner/s77"  # a pose per episode without K
     assert camera_pose(RenderConfig(output=tmp_path, tasks=["reach-v3"]), "corner", 3, 77)[0] == "corner"
+
+
+def test_slower_demonstrators_with_hesitations_make_longer_clips(tmp_path):
+    import pytest
+
+    full = run_render(RenderConfig(output=tmp_path / "a", tasks=["drawer-close-v3"], episodes=1, cameras=["corner"],
+                                   size=32, val_fraction=0.0))[0]  # fmt: skip
+    slow = run_render(RenderConfig(output=tmp_path / "b", tasks=["drawer-close-v3"], episodes=1, cameras=["corner"],
+                                   size=32, val_fraction=0.0, speed_range=(0.3, 0.3), pause_prob=0.05))[0]  # fmt: skip
+    assert full["speed"] == 1.0 and slow["speed"] == pytest.approx(0.3)
+    assert slow["success_at"] is not None and slow["steps"] > 2 * full["steps"]
+    entry = json.loads((tmp_path / "b" / "labels" / "train.json").read_text())[0]
+    assert entry["speed"] == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="speed-range"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], speed_range=(0.9, 0.2))

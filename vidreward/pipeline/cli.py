@@ -55,6 +55,9 @@ def _render_demos(p: argparse.ArgumentParser):
                    help="K jittered poses per camera shared across episodes and tasks (0: one per episode)")  # fmt: skip
     p.add_argument("--episodes-per-pose", type=int, default=2,
                    help="with --poses-per-camera: consecutive episodes sharing a pose")  # fmt: skip
+    p.add_argument("--speed-range", type=lambda x: tuple(float(v) for v in _csv(x)), default=(1.0, 1.0),
+                   help="lo,hi: per-episode demonstrator speed (motion scaled by U(lo, hi)); 1,1 = full speed")  # fmt: skip
+    p.add_argument("--pause-prob", type=float, default=0.0, help="per-step chance of a 2-8 step hesitation")
     p.add_argument("--size", type=int, default=128, help="frame size in pixels (square)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="share of episodes in validation.json")
     p.add_argument("--test-fraction", type=float, default=0.0,
@@ -69,8 +72,8 @@ def _render_demos(p: argparse.ArgumentParser):
         cfg = RenderConfig(
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
             camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
-            episodes_per_pose=a.episodes_per_pose, size=a.size, val_fraction=a.val_fraction,
-            test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
+            episodes_per_pose=a.episodes_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob, size=a.size,
+            val_fraction=a.val_fraction, test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip
         _check_writable(cfg.output)
         records = run_render(cfg)

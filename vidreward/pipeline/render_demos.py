@@ -88,7 +88,10 @@ class RenderConfig:
     val_fraction: float = 0.2  # share of episodes per task listed in validation.json (checkpoint selection)
     test_fraction: float = 0.0  # share of episodes per task listed in test.json (reported, never selected on)
     tail_steps: int = 8  # steps kept after the first success
-    max_steps: int = 500  # give up an episode after this many steps
+    max_steps: int = 500  # give up an episode after this many steps (at full speed; scaled by 1 / speed)
+    speed_range: tuple[float, float] = (1.0, 1.0)  # per-episode demonstrator speed s ~ U(lo, hi): the expert's
+    # motion commands (not the gripper) are scaled by s, so clips last about 1/s times longer
+    pause_prob: float = 0.0  # per step, the chance the demonstrator hesitates (holds still) for 2-8 steps
     workers: int = 1
     lerobot: Path | None = None  # also write a LeRobot v3.0 dataset here
 
@@ -112,6 +115,13 @@ class RenderConfig:
             raise ValueError("--size must be at least 16")
         if self.workers < 1:
             raise ValueError(f"--workers must be at least 1, got {self.workers}")
+        if len(self.speed_range) != 2:
+            raise ValueError(f"--speed-range takes two values lo,hi, got {','.join(map(str, self.speed_range))}")
+        lo, hi = self.speed_range
+        if not 0.05 <= lo <= hi <= 1.0:
+            raise ValueError(f"--speed-range must satisfy 0.05 <= lo <= hi <= 1, got {lo},{hi}")
+        if not 0.0 <= self.pause_prob < 0.5:
+            raise ValueError(f"--pause-prob must be in [0, 0.5), got {self.pause_prob}")
         if self.poses_per_camera < 0 or self.episodes_per_pose < 1:
             raise ValueError("--poses-per-camera must be >= 0 and --episodes-per-pose >= 1")
         if self.lerobot is not None:
@@ -132,6 +142,27 @@ def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int
         k = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera
         return f"{camera}/p{k}", Jitter.sample(cfg.camera_jitter, cfg.seed * 1_000_003 + 7919 * k + 1, camera)
     return f"{camera}/s{episode_seed_}", Jitter.sample(cfg.camera_jitter, episode_seed_, camera)
+
+
+class Demonstrator:
+    """The scripted expert played at a per-episode speed, with hesitations: varied timing, as between human
+    demonstrators. ``speed`` scales the motion part of each action (xyz deltas; the gripper command is kept);
+    with ``pause_prob`` it holds still (zero motion, same gripper) for 2-8 steps now and then."""
+
+    def __init__(self, task: str, speed: float, pause_prob: float, rng: np.random.Generator):
+        self.policy, self.speed, self.pause_prob, self.rng = expert_policy(task), speed, pause_prob, rng
+        self.hold = 0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        action = np.clip(self.policy.get_action(obs), -1.0, 1.0)
+        if self.hold == 0 and self.pause_prob and self.rng.random() < self.pause_prob:
+            self.hold = int(self.rng.integers(2, 9))
+        if self.hold:
+            self.hold -= 1
+            action[:3] = 0.0
+        else:
+            action[:3] *= self.speed
+        return action
 
 
 def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
@@ -156,10 +187,13 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
     record_path = cfg.output / ".episodes" / f"{task}-e{episode:04d}.json"
     if record_path.exists():
         return json.loads(record_path.read_text())
-    policy = expert_policy(task)
     for attempt in range(5):
         seed = episode_seed(cfg.seed, task, episode, attempt)
-        env = make_env(task, seed, max_episode_steps=cfg.max_steps + cfg.tail_steps + 1)
+        rng = np.random.default_rng([seed, 17])
+        speed = float(rng.uniform(*cfg.speed_range))
+        demonstrator = Demonstrator(task, speed, cfg.pause_prob, rng)
+        max_steps = int(cfg.max_steps / speed / (1 - cfg.pause_prob))
+        env = make_env(task, seed, max_episode_steps=max_steps + cfg.tail_steps + 1)
         renderer = FrameRenderer(env, cfg.size, cfg.size)
         try:
             poses = {cam: camera_pose(cfg, cam, episode, seed) for cam in cfg.cameras}
@@ -169,8 +203,8 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
             frames = {c: [renderer.render(c)] for c in cfg.cameras}
             states, actions, rewards, successes = [obs.copy()], [], [], []
             success_at = None
-            for t in range(cfg.max_steps + cfg.tail_steps):
-                action = np.clip(policy.get_action(obs), -1.0, 1.0)
+            for t in range(max_steps + cfg.tail_steps):
+                action = demonstrator.act(obs)
                 obs, reward, terminated, truncated, info = env.step(action)
                 for c in cfg.cameras:
                     frames[c].append(renderer.render(c))
@@ -199,12 +233,12 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         write_webm(cfg.output / "videos" / f"{vid}.webm", frames[c], CONTROL_HZ)
         entries.append({
             "id": vid, "label": label, "template": template, "placeholders": placeholders,
-            "class": task, "source_video": f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}",
+            "speed": round(speed, 4), "class": task, "source_video": f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}",
             "task": task, "camera": c, "pose": poses[c][0], "seed": seed, "episode": episode,
             "jitter": cfg.camera_jitter,
         })  # fmt: skip
     record = {"task": task, "episode": episode, "seed": seed, "steps": len(actions), "success_at": success_at,
-              "entries": entries}  # fmt: skip
+              "speed": speed, "entries": entries}  # fmt: skip
     record_path.parent.mkdir(parents=True, exist_ok=True)
     if cfg.lerobot is not None:
         npz = record_path.with_suffix(".npz")
