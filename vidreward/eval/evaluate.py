@@ -3,7 +3,7 @@
 For each clip (its last frame is the true goal) and each model: the reward at every frame with the true
 goal, with K counterfactual goals from clips of other classes, and with K hard counterfactual goals from
 other episodes of the same class (never the same source video). Counterfactual goals come from the clips
-being evaluated, from the same camera where the manifest names cameras, chosen with ``--seed``. Every
+being evaluated, from the positive's view (pose, else camera) where there is one, chosen with ``--seed``. Every
 clip is first resized to the run's resolution (``resize_frames``), so clips of any size and aspect ratio
 share one evaluation. Metrics, paired and with bootstrap intervals: ``vidreward/eval/metrics.py``.
 """
@@ -29,6 +29,7 @@ from vidreward.eval.metrics import (
     per_clip_paired_auroc,
     pooled_cf_auroc,
     value_order_correlation,
+    weighted_mean,
 )
 
 log = logging.getLogger(__name__)
@@ -130,24 +131,25 @@ def cross_view_goals(df: pd.DataFrame, k: int) -> list[list[int]]:
     return out
 
 
-def run_resolution(run: Path, default: int = 64) -> int:
-    """The input resolution the run's models were trained at (baselines are scored at the same one)."""
+def run_configs(run: Path) -> list[dict]:
+    """The ``config.yaml`` of every model folder of a run, parsed once per eval."""
     import yaml
 
-    for cfg_path in sorted(run.glob("*/config.yaml")):
-        meta = yaml.safe_load(cfg_path.read_text()) or {}
+    return [yaml.safe_load(p.read_text()) or {} for p in sorted(run.glob("*/config.yaml"))]
+
+
+def run_resolution(configs: list[dict], default: int = 64) -> int:
+    """The input resolution the run's models were trained at (baselines are scored at the same one)."""
+    for meta in configs:
         res = (meta.get("model_config") or {}).get("encoder", {}).get("resolution")
         if res:
             return int(res)
     return default
 
 
-def selection_clips(run: Path) -> tuple[str | None, set[str]]:
+def selection_clips(configs: list[dict]) -> tuple[str | None, set[str]]:
     """(manifest fingerprint, clip ids) the run's checkpoints were selected on."""
-    import yaml
-
-    for cfg_path in sorted(run.glob("*/config.yaml")):
-        meta = yaml.safe_load(cfg_path.read_text()) or {}
+    for meta in configs:
         if "selection_clips" in meta:
             return meta.get("manifest_fingerprint"), set(meta["selection_clips"])
     return None, set()
@@ -181,11 +183,7 @@ def score_clip(model, frames: np.ndarray, goals: np.ndarray) -> np.ndarray:
 
 
 def _stat(values, weights=None) -> tuple[float, list[float]]:
-    v = np.asarray(values, float)
-    w = np.ones_like(v) if weights is None else np.asarray(weights, float)
-    ok = ~np.isnan(v) & (w > 0)
-    value = float((v[ok] * w[ok]).sum() / w[ok].sum()) if ok.any() else float("nan")
-    return value, bootstrap_ci(v, w)
+    return weighted_mean(values, weights), bootstrap_ci(values, weights)
 
 
 def metrics_for(curves: list[dict]) -> dict:
@@ -221,14 +219,15 @@ def evaluate(cfg: EvalConfig) -> dict:
         raise FileNotFoundError(f"no manifest.parquet in {cfg.shards} (run `vidreward shards` first)")
     shards = FrameShards(cfg.shards)
     df = select_clips(shards, cfg)
-    resolution = run_resolution(cfg.run)
+    configs = run_configs(cfg.run)
+    resolution = run_resolution(configs)
     models = load_models(cfg, resolution)
     cache = ClipCache(shards, size=resolution)  # every clip at the models' resolution: any sizes can batch
     cfs = choose_counterfactuals(df, cfg.counterfactuals, cfg.seed)
     cross = cross_view_goals(df, cfg.counterfactuals)
     notes = [f"counterfactual metrics leave out the last {TAIL_FRACTION:.0%} of each clip (at least one frame): "
              "the goal frame and its near-copies"]  # fmt: skip
-    fingerprint, selected = selection_clips(cfg.run)
+    fingerprint, selected = selection_clips(configs)
     overlap = int(df["clip_id"].isin(selected).sum()) if fingerprint == shards.fingerprint() else 0
     if overlap:
         msg = (f"{overlap} of {len(df)} evaluated clips are the clips best.pt was selected on: these numbers are "
@@ -262,8 +261,8 @@ def evaluate(cfg: EvalConfig) -> dict:
     if "camera" in df:
         groups["by_camera"] = df["camera"].fillna("").astype(str).to_numpy()
     groups["by_task"] = clip_classes(df)
-    seen = trained_labels(cfg.run)
-    seen_cams = trained_cameras(cfg.run)
+    seen = trained_labels(configs)
+    seen_cams = trained_cameras(configs)
     if seen_cams is not None and "by_camera" in groups:
         result["camera_seen_in_training"] = {c: c in seen_cams for c in sorted(set(groups["by_camera"]))}
     if seen is not None:
@@ -280,12 +279,9 @@ def evaluate(cfg: EvalConfig) -> dict:
     return {"metrics": result, "curves": curves, "clips": df, "cache": cache}
 
 
-def trained_cameras(run: Path) -> set[str] | None:
+def trained_cameras(configs: list[dict]) -> set[str] | None:
     """Cameras of the run's training clips (from its config, else its training manifest); None if unknown."""
-    import yaml
-
-    for cfg_path in sorted(run.glob("*/config.yaml")):
-        meta = yaml.safe_load(cfg_path.read_text()) or {}
+    for meta in configs:
         if meta.get("train_cameras") is not None:
             return set(meta["train_cameras"])
         shards = Path(meta.get("train", {}).get("shards", ""))
@@ -296,12 +292,9 @@ def trained_cameras(run: Path) -> set[str] | None:
     return None
 
 
-def trained_labels(run: Path) -> set[str] | None:
+def trained_labels(configs: list[dict]) -> set[str] | None:
     """Labels/tasks the run trained on, read from its config (None if unknown)."""
-    import yaml
-
-    for cfg_path in sorted(run.glob("*/config.yaml")):
-        meta = yaml.safe_load(cfg_path.read_text())
+    for meta in configs:
         if meta.get("train_labels") is not None:
             return set(meta["train_labels"])
         shards = Path(meta.get("train", {}).get("shards", ""))

@@ -116,13 +116,24 @@ def pooled_cf_auroc(true_curves: list[np.ndarray], cf_curves: list[list[np.ndarr
     return auroc(pos, neg)
 
 
-def bootstrap_ci(values: np.ndarray, weights: np.ndarray | None = None, n_boot: int = 1000, seed: int = 0,
-                 level: float = 0.95) -> list[float]:  # fmt: skip
-    """Percentile bootstrap interval of the weighted mean ``sum(v w) / sum(w)``, resampling clips."""
+def _valid(values, weights) -> tuple[np.ndarray, np.ndarray]:
+    """Per-clip values and weights without the clips a metric is undefined for (NaN value or zero weight)."""
     v = np.asarray(values, float)
     w = np.ones_like(v) if weights is None else np.asarray(weights, float)
     ok = ~np.isnan(v) & (w > 0)
-    v, w = v[ok], w[ok]
+    return v[ok], w[ok]
+
+
+def weighted_mean(values, weights=None) -> float:
+    """``sum(v w) / sum(w)`` over the clips the metric is defined for (NaN if none): every clip-level metric."""
+    v, w = _valid(values, weights)
+    return float((v * w).sum() / w.sum()) if v.size else float("nan")
+
+
+def bootstrap_ci(values: np.ndarray, weights: np.ndarray | None = None, n_boot: int = 1000, seed: int = 0,
+                 level: float = 0.95) -> list[float]:  # fmt: skip
+    """Percentile bootstrap interval of ``weighted_mean``, resampling clips."""
+    v, w = _valid(values, weights)
     if v.size == 0:
         return [float("nan"), float("nan")]
     rng = np.random.default_rng(seed)

@@ -10,13 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
+from vidreward.eval.baselines import BASELINES
 from vidreward.eval.metrics import goal_tail
 
 METRIC_COLUMNS = ["voc", "voc_other_goal", "cross_view_voc", "cf_auroc", "cf_auroc_same_label", "cf_margin",
                   "misorder_rate"]  # fmt: skip
 COUNT_COLUMNS = ["n_clips", "n_other_goal_pairs", "n_cross_view_pairs", "n_counterfactuals"]
 LOWER_IS_BETTER = {"misorder_rate"}
-BASELINE_NAMES = ("pixel", "random_encoder")
+BASELINE_NAMES = tuple(BASELINES)
 # One colour per kind of goal in every plot: the true goal bold blue, same-task goals orange, other-task grey.
 GOAL_KEY = "true goal (bold blue), same-task goals (orange), other-task goals (grey)"
 GOAL_STYLE = {"true_goal": ((31, 119, 180), 3.0), "same_task": ((255, 127, 14), 1.2), "other_task": ((150, 150, 150), 1.0)}

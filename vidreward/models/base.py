@@ -53,6 +53,7 @@ class RewardModel(nn.Module):
     name = "base"
     needs_goal = True
     val_metric = "voc"  # what best.pt is chosen by
+    anchored = False  # reward_from_features takes the features of the episode's start frame s_0 too
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()

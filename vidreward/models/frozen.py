@@ -35,7 +35,7 @@ class FrozenReward:
         self.batch_size = batch_size
         self.name = name or model.name
         self.needs_goal = model.needs_goal
-        self.anchored = model.name == "ranking"  # reward_from_features takes the episode start's features
+        self.anchored = model.anchored  # reward_from_features takes the episode start's features
         self._memo: dict = {}  # features of recently seen goal / start images (fixed for a whole RL episode)
 
     def _encode_memo(self, images) -> torch.Tensor:
@@ -65,8 +65,9 @@ class FrozenReward:
         b = frames.shape[0]
         fg_single = None
         if goal is not None and self.needs_goal:
-            if np.ndim(goal) == 3:
-                fg_single = self._encode_memo(np.asarray(goal)[None] if not isinstance(goal, torch.Tensor) else goal[None])
+            goal = goal if isinstance(goal, torch.Tensor) else np.asarray(goal)
+            if goal.ndim == 3:
+                fg_single = self._encode_memo(goal[None])
             elif len(goal) != b:
                 raise ValueError(f"{goal.shape[0]} goals for {b} frames")
         out = []

@@ -23,6 +23,7 @@ from vidreward.models.encoder import mlp
 
 class Ranking(RewardModel):
     name = "ranking"
+    anchored = True
 
     def __init__(self, cfg: ModelConfig):
         super().__init__(cfg)

@@ -88,8 +88,8 @@ class RewardFunction:
             return self.pixel.reward(frames, self.goal)
         if name in MODEL_REWARDS:
             goal = self.goal if getattr(self.model, "needs_goal", True) else None
-            r = (self.model.reward(frames, goal, start) if start is not None and name in ("ranking", "rank2reward")
-                 else self.model.reward(frames, goal)) / self.scale  # fmt: skip
+            # Frozen rewards use ``start`` where their model is anchored on it (ranking) and ignore it otherwise.
+            r = (self.model.reward(frames, goal) if start is None else self.model.reward(frames, goal, start)) / self.scale
             if self.spec.plus_sparse:
                 r = r + success.astype(np.float32)
             return r.astype(np.float32)
