@@ -55,7 +55,10 @@ def _render_demos(p: argparse.ArgumentParser):
                    help="K jittered poses per camera shared across episodes and tasks (0: one per episode)")  # fmt: skip
     p.add_argument("--episodes-per-pose", type=int, default=2,
                    help="with --poses-per-camera: consecutive episodes sharing a pose")  # fmt: skip
-    p.add_argument("--speed-range", type=lambda x: tuple(float(v) for v in _csv(x)), default=(1.0, 1.0),
+    def speed_range(text: str) -> tuple[float, ...]:  # named: argparse shows it in "invalid speed_range value"
+        return tuple(float(v) for v in _csv(text))
+
+    p.add_argument("--speed-range", type=speed_range, default=(1.0, 1.0),
                    help="lo,hi: per-episode demonstrator speed (motion scaled by U(lo, hi)); 1,1 = full speed")  # fmt: skip
     p.add_argument("--pause-prob", type=float, default=0.0, help="per-step chance of a 2-8 step hesitation")
     p.add_argument("--size", type=int, default=128, help="frame size in pixels (square)")
