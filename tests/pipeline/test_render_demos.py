@@ -105,3 +105,67 @@ def test_slower_demonstrators_with_hesitations_make_longer_clips(tmp_path):
     assert entry["speed"] == pytest.approx(0.3)
     with pytest.raises(ValueError, match="speed-range"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], speed_range=(0.9, 0.2))
+
+
+def test_synchronised_random_views_and_appearance(tmp_path):
+    """One simulation per episode, rendered from a named camera and two random views at 10 fps: the views of an
+    episode have the same frames count and timing, differ in pixels, and share pose ids (and appearance) across
+    tasks by pose group, so negatives can be matched on both."""
+    from vidreward.datasets.metaworld_render import VIEW_RANGES
+
+    out = tmp_path / "d"
+    cfg = RenderConfig(output=out, tasks=["reach-v3", "drawer-close-v3"], episodes=2, cameras=["corner"], views=2,
+                       appearance=True, fps=10, poses_per_camera=2, episodes_per_pose=1, camera_jitter=5, size=32,
+                       val_fraction=0.0)  # fmt: skip
+    run_render(cfg)
+    entries = json.loads((out / "labels" / "train.json").read_text())
+    assert len(entries) == 2 * 2 * 3
+    run_shards(ShardsConfig(source="ssv2", input=out, output=tmp_path / "s", size=32))
+    clips = FrameShards(tmp_path / "s").clips
+    assert (clips["source_fps"] == 10).all()
+    per_episode = clips.groupby("source_video")
+    assert per_episode["num_frames"].nunique().eq(1).all()  # synchronised views
+    assert per_episode["view"].nunique().eq(3).all() and set(clips["camera"]) == {"corner", "random"}
+    shards = FrameShards(tmp_path / "s")
+    a, b = (shards.frames(f"reach-s0-e000-{v}") for v in ("v0", "v1"))
+    assert np.abs(a.astype(int) - b.astype(int)).mean() > 10  # different viewpoints
+    # Pose groups: episode e of every task uses group e, with the same random views and appearance.
+    by = {(e["task"], e["episode"], e["view"]): e for e in entries}
+    assert by["reach-v3", 0, "v0"]["pose"] == by["drawer-close-v3", 0, "v0"]["pose"] != by["reach-v3", 1, "v0"]["pose"]
+    assert by["reach-v3", 0, "v0"]["view_params"] == by["drawer-close-v3", 0, "v0"]["view_params"]
+    assert by["reach-v3", 1, "corner"]["appearance"] == by["drawer-close-v3", 1, "v1"]["appearance"] == "p1"
+    lo, hi = VIEW_RANGES["azimuth_excluded"]
+    for e in entries:
+        if e["camera"] == "random":
+            p = e["view_params"]
+            assert not lo <= p["azimuth"] <= hi and VIEW_RANGES["elevation"][0] <= p["elevation"] <= VIEW_RANGES["elevation"][1]
+
+
+def test_appearance_changes_the_scene_not_the_state():
+    from vidreward.datasets.metaworld_render import Appearance, FrameRenderer, View, make_env
+
+    env = make_env("reach-v3", 0)
+    env.reset(seed=0)
+    r = FrameRenderer(env, 32, 32)
+    try:
+        view = View(azimuth=60, elevation=-30, distance=1.5)
+        plain = r.render(view)
+        r.set_appearance(Appearance.sample(np.random.default_rng(3)))
+        tinted = r.render(view)
+        r.set_appearance(Appearance())
+        again = r.render(view)
+    finally:
+        r.close()
+    assert np.abs(plain.astype(int) - tinted.astype(int)).mean() > 3
+    np.testing.assert_array_equal(plain, again)  # relative to the scene's own look, so reversible
+
+
+def test_render_flag_errors(tmp_path):
+    import pytest
+
+    with pytest.raises(ValueError, match="--fps must divide"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], fps=30)
+    with pytest.raises(ValueError, match="--lerobot records every control step"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], fps=10, lerobot=tmp_path / "lr")
+    with pytest.raises(ValueError, match="nothing to render"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=[], views=0)

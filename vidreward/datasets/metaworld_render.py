@@ -92,6 +92,60 @@ def jitter_pose(pos: np.ndarray, mat: np.ndarray, jitter: Jitter, world_fixed: b
     return new_pos, new_mat
 
 
+# Random views: a free camera on a sphere around the workspace. The azimuth band around the named ``corner2``
+# camera (about 148 deg) is left out, so that camera stays an unseen viewpoint for evaluation.
+VIEW_LOOKAT = (0.0, 0.6, 0.05)  # workspace centre (m), between the robot base and the far table edge
+VIEW_RANGES = {
+    "azimuth": (0.0, 360.0),  # deg, MuJoCo free-camera convention (0 looks along +x)
+    "azimuth_excluded": (123.0, 173.0),  # deg: corner2's azimuth +-25
+    "elevation": (-60.0, -15.0),  # deg below the horizon
+    "distance": (1.2, 2.0),  # m from the look-at point
+    "lookat_shift": 0.1,  # m, uniform per axis around VIEW_LOOKAT
+}
+
+
+@dataclass(frozen=True)
+class View:
+    """A free camera looking at ``lookat`` from ``distance`` m, at ``azimuth`` / ``elevation`` degrees."""
+
+    azimuth: float
+    elevation: float
+    distance: float
+    lookat: tuple[float, float, float] = VIEW_LOOKAT
+
+    @staticmethod
+    def sample(rng: np.random.Generator) -> View:
+        """A viewpoint drawn uniformly from ``VIEW_RANGES`` (the excluded azimuth band removed)."""
+        r = VIEW_RANGES
+        lo, hi = r["azimuth_excluded"]
+        width = (r["azimuth"][1] - r["azimuth"][0]) - (hi - lo)
+        az = r["azimuth"][0] + rng.uniform(0, width)
+        az = az + (hi - lo) if az >= lo else az
+        el, dist = rng.uniform(*r["elevation"]), rng.uniform(*r["distance"])
+        look = np.asarray(VIEW_LOOKAT) + rng.uniform(-1, 1, 3) * r["lookat_shift"]
+        return View(float(az % 360.0), float(el), float(dist), tuple(float(v) for v in look))
+
+
+# Appearance randomisation: texture tints (floor, table, walls) and light intensity / direction.
+APPEARANCE_RANGES = {"tint": (0.55, 1.0), "light_scale": (0.5, 1.6), "light_yaw": (-60.0, 60.0)}
+TINTED_MATERIALS = ("basic_floor", "table_wood", "wall_metal")
+
+
+@dataclass(frozen=True)
+class Appearance:
+    """Per-channel tints of the floor, table and wall textures and a light intensity and yaw (degrees)."""
+
+    tints: tuple[tuple[float, float, float], ...] = ((1.0, 1.0, 1.0),) * len(TINTED_MATERIALS)
+    light_scale: float = 1.0
+    light_yaw: float = 0.0
+
+    @staticmethod
+    def sample(rng: np.random.Generator) -> Appearance:
+        r = APPEARANCE_RANGES
+        tints = tuple(tuple(float(v) for v in rng.uniform(*r["tint"], 3)) for _ in TINTED_MATERIALS)
+        return Appearance(tints, float(rng.uniform(*r["light_scale"])), float(rng.uniform(*r["light_yaw"])))
+
+
 class FrameRenderer:
     """Offscreen MuJoCo renderer of one Meta-World env, shadows and reflections off (about 4x faster on
     the CPU; irrelevant for reward learning).
@@ -109,6 +163,9 @@ class FrameRenderer:
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self._saved: dict[int, tuple] = {}
+        self._free = mujoco.MjvCamera()
+        self._free.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self._look0 = (self.model.mat_rgba.copy(), self.model.light_diffuse.copy(), self.model.light_dir.copy())
 
     def camera_id(self, camera: str) -> int:
         cid = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_CAMERA, camera)
@@ -145,7 +202,28 @@ class FrameRenderer:
             m.cam_pos[cid], m.cam_quat[cid], m.cam_pos0[cid], m.cam_mat0[cid] = pos, quat, pos0, mat0
         self._saved.clear()
 
-    def render(self, camera: str) -> np.ndarray:
+    def set_appearance(self, appearance: Appearance) -> None:
+        """Tint the textured materials and scale / turn the lights (relative to the scene's own look)."""
+        m, mj = self.model, self._mj
+        rgba, diffuse, direction = self._look0
+        m.mat_rgba[:] = rgba
+        for name, tint in zip(TINTED_MATERIALS, appearance.tints):
+            mid = mj.mj_name2id(m, mj.mjtObj.mjOBJ_MATERIAL, name)
+            if mid >= 0:
+                m.mat_rgba[mid, :3] = rgba[mid, :3] * np.asarray(tint)
+        m.light_diffuse[:] = np.clip(diffuse * appearance.light_scale, 0.0, 1.0)
+        m.light_dir[:] = direction @ _axis_angle(np.array([0.0, 0.0, 1.0]), appearance.light_yaw).T
+
+    def render_view(self, view: View) -> np.ndarray:
+        """(H, W, 3) uint8 RGB from a free camera (``View``)."""
+        cam = self._free
+        cam.lookat[:], cam.azimuth, cam.elevation, cam.distance = view.lookat, view.azimuth, view.elevation, view.distance
+        self.renderer.update_scene(self.env.data, camera=cam)
+        return self.renderer.render().copy()
+
+    def render(self, camera: str | View) -> np.ndarray:
+        if isinstance(camera, View):
+            return self.render_view(camera)
         if self._saved:  # refresh camera poses after a jitter change (derived quantities only)
             self._mj.mj_camlight(self.model, self.env.data)
         self.renderer.update_scene(self.env.data, camera=self.camera_id(camera))

@@ -61,6 +61,10 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--speed-range", type=speed_range, default=(1.0, 1.0),
                    help="lo,hi: per-episode demonstrator speed (motion scaled by U(lo, hi)); 1,1 = full speed")  # fmt: skip
     p.add_argument("--pause-prob", type=float, default=0.0, help="per-step chance of a 2-8 step hesitation")
+    p.add_argument("--views", type=int, default=0,
+                   help="also render V random free-camera views per episode (ranges: VIEW_RANGES; per pose group)")
+    p.add_argument("--appearance", action="store_true", help="randomise texture tints and lights per pose group")
+    p.add_argument("--fps", type=float, default=80.0, help="video frame rate (divides the 80 Hz control rate)")
     p.add_argument("--size", type=int, default=128, help="frame size in pixels (square)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="share of episodes in validation.json")
     p.add_argument("--test-fraction", type=float, default=0.0,
@@ -76,6 +80,7 @@ def _render_demos(p: argparse.ArgumentParser):
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
             camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
             episodes_per_pose=a.episodes_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob, size=a.size,
+            views=a.views, appearance=a.appearance, fps=a.fps,
             val_fraction=a.val_fraction, test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip
         _check_writable(cfg.output)

@@ -4,7 +4,7 @@ For each task and episode, Meta-World's scripted expert runs from a seeded rando
 control step (80 Hz) is rendered offscreen from each camera. Only successful episodes are kept, with a
 few steps after success. Output::
 
-    DIR/videos/<id>.webm                 VP9, 80 fps, one per camera per episode
+    DIR/videos/<id>.webm                 VP9 at --fps (80 = every control step), one per view per episode
     DIR/labels/{train,validation,test}.json
                                          [{"id", "label", "template", "placeholders", "class", "source_video",
                                            "task", "camera", "pose", "seed", "episode", "jitter"}]
@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 
@@ -31,8 +31,10 @@ from vidreward.datasets.lerobot_io import write_lerobot
 from vidreward.datasets.metaworld_render import (
     CAMERAS,
     CONTROL_HZ,
+    Appearance,
     FrameRenderer,
     Jitter,
+    View,
     expert_policy,
     make_env,
 )
@@ -84,6 +86,10 @@ class RenderConfig:
     # other-task negatives can share the positive's viewpoint); 0: a pose per episode
     episodes_per_pose: int = 2  # with K: episode e uses pose (e // M) % K, so consecutive episodes pair up
     # (a validation or test split of two episodes per task still has a same-pose pair)
+    views: int = 0  # V > 0: also V random free-camera views per episode (``camera`` "random"; VIEW_RANGES), drawn
+    # per pose group like the jittered poses, all rendered from the one simulation
+    appearance: bool = False  # randomise texture tints and lights per pose group (APPEARANCE_RANGES)
+    fps: float = CONTROL_HZ  # video frame rate: a frame every CONTROL_HZ / fps control steps (80 Hz control)
     size: int = 128  # rendered frame size (square)
     val_fraction: float = 0.2  # share of episodes per task listed in validation.json (checkpoint selection)
     test_fraction: float = 0.0  # share of episodes per task listed in test.json (reported, never selected on)
@@ -122,6 +128,16 @@ class RenderConfig:
             raise ValueError(f"--speed-range must satisfy 0.05 <= lo <= hi <= 1, got {lo},{hi}")
         if not 0.0 <= self.pause_prob < 0.5:
             raise ValueError(f"--pause-prob must be in [0, 0.5), got {self.pause_prob}")
+        if self.views < 0:
+            raise ValueError(f"--views must be >= 0, got {self.views}")
+        if not self.cameras and not self.views:
+            raise ValueError("nothing to render: give --cameras or --views")
+        if self.fps <= 0 or abs(CONTROL_HZ / self.fps - round(CONTROL_HZ / self.fps)) > 1e-6:
+            raise ValueError(f"--fps must divide the {CONTROL_HZ:g} Hz control rate (80, 40, 20, 16, 10, ...), got {self.fps}")
+        if self.tail_steps < CONTROL_HZ / self.fps:
+            raise ValueError(f"--fps {self.fps:g} keeps no frame after success with {self.tail_steps} tail steps")
+        if self.lerobot is not None and self.fps != CONTROL_HZ:
+            raise ValueError(f"--lerobot records every control step: use --fps {CONTROL_HZ:g} with it")
         if self.poses_per_camera < 0 or self.episodes_per_pose < 1:
             raise ValueError("--poses-per-camera must be >= 0 and --episodes-per-pose >= 1")
         if self.lerobot is not None:
@@ -142,6 +158,36 @@ def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int
         k = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera
         return f"{camera}/p{k}", Jitter.sample(cfg.camera_jitter, cfg.seed * 1_000_003 + 7919 * k + 1, camera)
     return f"{camera}/s{episode_seed_}", Jitter.sample(cfg.camera_jitter, episode_seed_, camera)
+
+
+def pose_group(cfg: RenderConfig, episode: int, episode_seed_: int) -> tuple[str, list[int]]:
+    """(group id, rng seed) of the random views and appearance of ``episode``: shared by every task and by
+    ``episodes_per_pose`` consecutive episodes with ``poses_per_camera`` K, else the episode's own."""
+    if cfg.poses_per_camera > 0:
+        k = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera
+        return f"p{k}", [cfg.seed, 7919, k]
+    return f"s{episode_seed_}", [episode_seed_, 7919]
+
+
+def episode_views(cfg: RenderConfig, episode: int, episode_seed_: int) -> dict[str, tuple[str, str | View]]:
+    """``{clip suffix: (pose id, camera)}`` for every view of ``episode``: the named cameras (jittered as
+    ``camera_pose`` says) then ``cfg.views`` random free-camera views of the episode's pose group."""
+    group, gseed = pose_group(cfg, episode, episode_seed_)
+    views = {c: (camera_pose(cfg, c, episode, episode_seed_)[0], c) for c in cfg.cameras}
+    for j in range(cfg.views):
+        views[f"v{j}"] = (f"random/{group}v{j}", View.sample(np.random.default_rng([*gseed, j])))
+    return views
+
+
+def view_names(cfg: RenderConfig) -> list[str]:
+    return [*cfg.cameras, *(f"v{j}" for j in range(cfg.views))]
+
+
+def episode_appearance(cfg: RenderConfig, episode: int, episode_seed_: int) -> tuple[str, Appearance]:
+    if not cfg.appearance:
+        return "default", Appearance()
+    group, gseed = pose_group(cfg, episode, episode_seed_)
+    return group, Appearance.sample(np.random.default_rng([*gseed, 104_729]))
 
 
 class Demonstrator:
@@ -195,19 +241,23 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         max_steps = int(cfg.max_steps / speed / (1 - cfg.pause_prob))
         env = make_env(task, seed, max_episode_steps=max_steps + cfg.tail_steps + 1)
         renderer = FrameRenderer(env, cfg.size, cfg.size)
+        every = int(round(CONTROL_HZ / cfg.fps))
         try:
-            poses = {cam: camera_pose(cfg, cam, episode, seed) for cam in cfg.cameras}
-            for cam, (_, jitter) in poses.items():
-                renderer.set_jitter(cam, jitter)
+            views = episode_views(cfg, episode, seed)
+            for cam in cfg.cameras:
+                renderer.set_jitter(cam, camera_pose(cfg, cam, episode, seed)[1])
+            look_id, look = episode_appearance(cfg, episode, seed)
+            renderer.set_appearance(look)
             obs, _ = env.reset(seed=seed)
-            frames = {c: [renderer.render(c)] for c in cfg.cameras}
+            frames = {v: [renderer.render(cam)] for v, (_, cam) in views.items()}
             states, actions, rewards, successes = [obs.copy()], [], [], []
             success_at = None
             for t in range(max_steps + cfg.tail_steps):
                 action = demonstrator.act(obs)
                 obs, reward, terminated, truncated, info = env.step(action)
-                for c in cfg.cameras:
-                    frames[c].append(renderer.render(c))
+                if (t + 1) % every == 0:  # one simulation, every view rendered at the same step
+                    for v, (_, cam) in views.items():
+                        frames[v].append(renderer.render(cam))
                 states.append(obs.copy())
                 actions.append(action.astype(np.float32))
                 rewards.append(float(reward))
@@ -227,15 +277,16 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         raise RuntimeError(f"expert failed 5 attempts on {task} episode {episode}")
     label, template, placeholders = task_text(task)
     entries = []
-    for c in cfg.cameras:
+    for c, (pose, cam) in views.items():
         vid = f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}-{c}"
         (cfg.output / "videos").mkdir(parents=True, exist_ok=True)
-        write_webm(cfg.output / "videos" / f"{vid}.webm", frames[c], CONTROL_HZ)
-        entries.append({
+        write_webm(cfg.output / "videos" / f"{vid}.webm", frames[c], cfg.fps)
+        extra = {"view_params": asdict(cam)} if isinstance(cam, View) else {}
+        entries.append({**extra,
             "id": vid, "label": label, "template": template, "placeholders": placeholders,
             "speed": round(speed, 4), "class": task, "source_video": f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}",
-            "task": task, "camera": c, "pose": poses[c][0], "seed": seed, "episode": episode,
-            "jitter": cfg.camera_jitter,
+            "task": task, "camera": "random" if isinstance(cam, View) else cam, "view": c, "pose": pose,
+            "appearance": look_id, "seed": seed, "episode": episode, "jitter": cfg.camera_jitter,
         })  # fmt: skip
     record = {"task": task, "episode": episode, "seed": seed, "steps": len(actions), "success_at": success_at,
               "speed": speed, "entries": entries}  # fmt: skip
@@ -245,7 +296,7 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         np.savez_compressed(
             npz, states=np.asarray(states, np.float32), actions=np.asarray(actions, np.float32),
             rewards=np.asarray(rewards, np.float32), successes=np.asarray(successes),
-            **{f"frames_{c}": np.asarray(frames[c]) for c in cfg.cameras},
+            **{f"frames_{c}": np.asarray(frames[c]) for c in views},
         )  # fmt: skip
         record["arrays"] = npz.name
     write_atomic(record_path, json.dumps(record).encode())
@@ -285,6 +336,6 @@ def run_render(cfg: RenderConfig) -> list[dict]:
         merged = sorted(kept + entries, key=lambda e: e["id"])
         write_atomic(path, json.dumps(merged, indent=1).encode())
     if cfg.lerobot is not None:
-        write_lerobot(cfg.lerobot, _lerobot_episodes(records, cfg), int(CONTROL_HZ), cfg.cameras, cfg.size,
+        write_lerobot(cfg.lerobot, _lerobot_episodes(records, cfg), int(CONTROL_HZ), view_names(cfg), cfg.size,
                       repo_id="vidreward/metaworld-demos")  # fmt: skip
     return records
