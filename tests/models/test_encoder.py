@@ -35,3 +35,19 @@ def test_preprocess_resizes_normalises_and_augments():
     ramp = torch.arange(16, dtype=torch.uint8).repeat(16, 1)[..., None].expand(16, 16, 3) * 10
     aug = pre(ramp[None].repeat(8, 1, 1, 1), augment=True)
     assert aug.shape == (8, 3, 16, 16) and not torch.allclose(aug[0], aug[1])
+
+
+def test_r3m_checkpoint_layout(tmp_path):
+    """R3M saves ``{"r3m": {"module.convnet.<torchvision key>": ...}}``; its depth is read from the keys."""
+    import torchvision
+
+    net = torchvision.models.resnet18(weights=None)
+    torch.nn.init.constant_(net.layer1[0].conv1.weight, 0.05)
+    path = tmp_path / "model.pt"
+    torch.save({"r3m": {f"module.convnet.{k}": v for k, v in net.state_dict().items()} | {"module.lang.w": torch.zeros(1)}},
+               path)  # fmt: skip
+    enc = build_encoder(EncoderConfig(kind="r3m", resolution=32, pretrained_path=str(path)))
+    assert enc.frozen and torch.allclose(enc.net.layer1[0].conv1.weight, torch.full((64, 64, 3, 3), 0.05))
+    torch.save({"r3m": {"module.other": torch.zeros(1)}}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="not an R3M checkpoint"):
+        build_encoder(EncoderConfig(kind="r3m", pretrained_path=str(tmp_path / "bad.pt")))

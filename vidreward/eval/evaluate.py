@@ -31,6 +31,7 @@ from vidreward.eval.metrics import (
     value_order_correlation,
     weighted_mean,
 )
+from vidreward.models.feature_cache import attach_feature_cache
 
 log = logging.getLogger(__name__)
 
@@ -172,6 +173,13 @@ def load_models(cfg: EvalConfig, resolution: int) -> dict:
     return models
 
 
+def torch_models(reward) -> list:
+    """The trained ``RewardModel``s behind a frozen reward (two for Rank2Reward Eq. 5; none for a baseline)."""
+    if hasattr(reward, "ranking"):
+        return [reward.ranking.model, reward.discriminator.model]
+    return [reward.model] if hasattr(reward, "model") else []
+
+
 def score_clip(model, frames: np.ndarray, goals: np.ndarray) -> np.ndarray:
     """(len(goals), T) rewards of ``frames`` (T, S, S, 3) against each goal (G, S, S, 3), in one batched call."""
     if hasattr(model, "reward_matrix"):
@@ -222,6 +230,7 @@ def evaluate(cfg: EvalConfig) -> dict:
     configs = run_configs(cfg.run)
     resolution = run_resolution(configs)
     models = load_models(cfg, resolution)
+    attach_feature_cache([m for r in models.values() for m in torch_models(r)], shards, list(df["clip_id"]), resolution)
     cache = ClipCache(shards, size=resolution)  # every clip at the models' resolution: any sizes can batch
     cfs = choose_counterfactuals(df, cfg.counterfactuals, cfg.seed)
     cross = cross_view_goals(df, cfg.counterfactuals)

@@ -60,10 +60,20 @@ class RewardModel(nn.Module):
         self.cfg = cfg
         self.pre = Preprocess(cfg.encoder)
         self.encoder = build_encoder(cfg.encoder)
+        self.feature_cache = None  # a FeatureCache of the frozen trunk's features (attach_feature_cache)
 
     def encode(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:
-        """(N, H, W, 3) uint8 -> (N, F) features."""
+        """(N, H, W, 3) uint8 -> (N, F) features. A frozen pretrained trunk is never augmented (its features
+        are per frame, cacheable); only its head trains."""
+        if self.encoder.frozen:
+            feats = self.feature_cache.get(frames, self.trunk_features) if self.feature_cache is not None else None
+            return self.encoder.head(feats if feats is not None else self.trunk_features(frames))
         return self.encoder(self.pre(frames, augment))
+
+    @torch.no_grad()
+    def trunk_features(self, frames: torch.Tensor) -> torch.Tensor:
+        """Features of the frozen trunk, rounded to float16 like the cache holds them."""
+        return self.encoder.trunk(self.pre(frames)).half().float()
 
     def encode_batch(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         """Encode a batch's frames (G, K, F) and goals (G, F) in one pass, augmented when training."""

@@ -31,7 +31,8 @@ from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
 from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views, same_view_first
 from vidreward.eval.metrics import mean_voc, paired_cf_auroc
 from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelConfig, build_model
-from vidreward.models.encoder import EncoderConfig
+from vidreward.models.encoder import EncoderConfig, is_frozen
+from vidreward.models.feature_cache import attach_feature_cache
 
 log = logging.getLogger(__name__)
 DEFAULT_MODELS = ("ranking", "discriminator", "hold_r", "hold_c")
@@ -57,8 +58,9 @@ class TrainConfig:
     val_clips: int = 64  # validation clips scored per validation
     num_workers: int = 1  # DataLoader worker processes
     resolution: int = 64
-    encoder: str = "conv"  # conv | resnet18 | resnet50
-    pretrained_path: str | None = None  # local torchvision weights for resnet encoders
+    encoder: str = "conv"  # conv | efficientnet_lite0 | resnet18 | resnet50 | r3m (vidreward.models.encoder)
+    pretrained_path: str | None = None  # local weights for resnet* / r3m (efficientnet_lite0: from its wheel)
+    finetune: bool = False  # train a pretrained trunk too; default frozen, its features cached beside the shards
     augment: bool = True
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
@@ -87,7 +89,8 @@ class TrainConfig:
 
     def model_config(self) -> ModelConfig:
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
-                            augment=self.augment)  # fmt: skip
+                            augment=self.augment, finetune=self.finetune)  # fmt: skip
+        enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
         return ModelConfig(encoder=enc)
 
 
@@ -202,6 +205,10 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         if start >= cfg.steps:
             log.info("%s: already trained %d steps", name, start)
             return {"model": name, "step": start, "best": best}
+    if model.encoder.frozen:  # heads train on the cached features of every frame (computed once per shards)
+        cache = attach_feature_cache([model], shards, [*train_ids, *val_ids], cfg.resolution)
+        log.info("%s: frozen %s trunk, %d cached frame features; image augmentation off", name, cfg.encoder, len(cache))
+        cache.computed = 0  # from here on: misses
     if rank == 0:
         meta = {"model": name, "train": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()},
                 "model_config": model.cfg.to_dict(), "git_commit": git_commit(),
@@ -285,6 +292,9 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         if step >= cfg.steps:
             break
     bar.close()
+    if model.feature_cache is not None:
+        log.info("%s: %d frames ran through the frozen trunk during training and validation (cache misses)", name,
+                 model.feature_cache.computed)  # fmt: skip
     if rank == 0 and not best_path.exists():
         save(best_path, step)
     return {"model": name, "step": step, "best": best}

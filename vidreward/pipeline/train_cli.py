@@ -10,6 +10,7 @@ from vidreward.pipeline.cli import _csv, subcommand
 
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
 def _train(p):
+    from vidreward.models.encoder import ENCODERS
     from vidreward.pipeline.train import DEFAULT_MODELS, TrainConfig
 
     d = TrainConfig.__dataclass_fields__
@@ -25,8 +26,11 @@ def _train(p):
     p.add_argument("--val-every", type=int, default=d["val_every"].default)
     p.add_argument("--num-workers", type=int, default=d["num_workers"].default)
     p.add_argument("--resolution", type=int, default=d["resolution"].default)
-    p.add_argument("--encoder", default="conv", choices=["conv", "resnet18", "resnet50"])
-    p.add_argument("--pretrained-path", default=None, help="local torchvision state_dict for resnet encoders")
+    p.add_argument("--encoder", default=d["encoder"].default, choices=list(ENCODERS),
+                   help="conv: from scratch; efficientnet_lite0: ImageNet weights from its PyPI wheel; resnet18|resnet50|"
+                        "r3m: weights from --pretrained-path. Pretrained trunks are frozen (features cached) unless --finetune")  # fmt: skip
+    p.add_argument("--pretrained-path", default=None, help="local weights: torchvision state_dict (resnet*), R3M model.pt")
+    p.add_argument("--finetune", action="store_true", help="train the pretrained trunk too (no feature cache)")
     p.add_argument("--no-augment", action="store_true")
     p.add_argument("--cross-view-prob", type=float, default=0.5,
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
@@ -52,6 +56,7 @@ def _train(p):
             shards=a.shards, output=a.output, models=a.models, steps=a.steps, groups=groups,
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
+            finetune=a.finetune,
             augment=not a.no_augment, cross_view_prob=a.cross_view_prob, alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
             force=a.force, threads=a.threads,
