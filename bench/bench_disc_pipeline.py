@@ -51,7 +51,7 @@ def measure(task: str, shard_dirs: list[Path], pipeline: bool, updates: int, see
     from vidreward.datasets.shards import FrameShards
     from vidreward.rl_finetune.discriminator import OnlineDiscriminator
     from vidreward.rl_finetune.envs import EnvSpec
-    from vidreward.rl_finetune.loop import expert_frames
+    from vidreward.rl_finetune.expert import expert_frames
 
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)

@@ -120,9 +120,7 @@ def test_hold_calibration_refuses_a_degenerate_scale():
 
 
 def test_disc_logit_cache_matches_recomputing_and_scores_each_frame_once_per_version():
-    from types import SimpleNamespace
-
-    from vidreward.rl_finetune.loop import Trainer
+    from vidreward.rl_finetune.relabel import Relabeller
 
     rng = np.random.default_rng(0)
     rb = ReplayBuffer(40, 2, 3, 4, (16, 16, 3), horizon=20)
@@ -134,8 +132,8 @@ def test_disc_logit_cache_matches_recomputing_and_scores_each_frame_once_per_ver
     scored = []
     real_logit = disc.logit
     disc.logit = lambda frames: (scored.append(len(frames)), real_logit(frames))[1]
-    host = SimpleNamespace(replay=rb, disc=disc, _logit_cache=np.zeros(0, np.float32), _logit_version=-1)
-    logits = lambda idx: Trainer.disc_logits(host, idx)
+    relabeller = Relabeller(RewardFunction(RewardSpec("gail")), rb, disc)
+    logits = relabeller.logits
     idx = rng.integers(0, rb.size, (64, 3))  # n-step index blocks, with repeats
     np.testing.assert_allclose(logits(idx), real_logit(rb.next_frame[idx.ravel()]).reshape(idx.shape), atol=1e-5)
     assert scored == [len(np.unique(idx))]  # each distinct frame once
@@ -144,3 +142,24 @@ def test_disc_logit_cache_matches_recomputing_and_scores_each_frame_once_per_ver
     disc.update(rb.next_frame[:8], rb.next_frame[8:16])  # a new D version invalidates the cache
     np.testing.assert_allclose(logits(idx[:10]), real_logit(rb.next_frame[idx[:10].ravel()]).reshape(10, 3), atol=1e-5)
     assert scored[-1] == len(np.unique(idx[:10]))
+    # The relabelled reward is the reward form of the cached logits (GAIL: softplus).
+    np.testing.assert_allclose(relabeller.rewards(idx[:10]), np.logaddexp(0, logits(idx[:10])), rtol=1e-5)
+
+
+def test_replay_saves_and_loads_itself(tmp_path):
+    rng = np.random.default_rng(1)
+    rb = ReplayBuffer(20, 2, 3, 4, (8, 8, 3), horizon=10)
+    rb.start_episodes([0, 1], rng.integers(0, 255, (2, 8, 8, 3), dtype=np.uint8))
+    for t in range(5):
+        rb.add(rng.normal(size=(2, 3)), rng.normal(size=(2, 4)), rng.normal(size=(2, 3)),
+               rng.integers(0, 255, (2, 8, 8, 3), dtype=np.uint8), rng.normal(size=2), rng.normal(size=2),
+               rng.random(2) > 0.5, t, [0, 1])  # fmt: skip
+    rb.save(tmp_path / "replay.npz")
+    back = ReplayBuffer(20, 2, 3, 4, (8, 8, 3), horizon=10)
+    back.load(tmp_path / "replay.npz")
+    assert back.size == rb.size == 10
+    for k in ("state", "action", "next_frame", "base", "success", "t", "episode"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(rb, k))
+    np.testing.assert_array_equal(back.stack(np.arange(10), 3), rb.stack(np.arange(10), 3))
+    with pytest.raises(ValueError, match="capacity"):
+        ReplayBuffer(4, 2, 3, 4, (8, 8, 3), horizon=10).load(tmp_path / "replay.npz")

@@ -30,9 +30,17 @@ def make_env(task: str, seed: int, max_episode_steps: int | None = None):
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = max_episode_steps
     try:
-        return gym.make("Meta-World/MT1", **kwargs)
+        env = gym.make("Meta-World/MT1", **kwargs)
     except (ValueError, KeyError) as err:
         raise ValueError(f"unknown Meta-World task {task!r}: {err}") from None
+    if max_episode_steps is not None:  # the task's own limits (500 steps) would cut slow demonstrations short
+        env.unwrapped.max_path_length = max_episode_steps
+        inner = env
+        while hasattr(inner, "env"):
+            if isinstance(inner, gym.wrappers.TimeLimit):
+                inner._max_episode_steps = max_episode_steps
+            inner = inner.env
+    return env
 
 
 def expert_policy(task: str):

@@ -19,6 +19,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from vidreward.nn import random_crop_shift
+
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
@@ -85,17 +87,9 @@ class Preprocess(nn.Module):
         return (x - self.mean) / self.std
 
     def _augment(self, x: torch.Tensor) -> torch.Tensor:
-        """Per-sample random resized crop + shift and colour jitter, vectorised over the batch (one
-        ``grid_sample`` call; torchvision's ``transforms.v2`` would draw one set of parameters per batch)."""
-        b, _, _, s = x.shape
-        dev = x.device
-        zoom = self.cfg.crop_scale + (1 - self.cfg.crop_scale) * torch.rand(b, device=dev)  # side kept
-        room = 1 - zoom + 2 * self.cfg.shift_pad / s  # how far the crop centre may move (normalised units)
-        tx, ty = [(torch.rand(b, device=dev) * 2 - 1) * room for _ in range(2)]
-        theta = torch.zeros(b, 2, 3, device=dev)
-        theta[:, 0, 0], theta[:, 1, 1], theta[:, 0, 2], theta[:, 1, 2] = zoom, zoom, tx, ty
-        grid = F.affine_grid(theta, list(x.shape), align_corners=False)
-        x = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+        """Per-sample random resized crop + shift and colour jitter, vectorised over the batch."""
+        b, dev = x.shape[0], x.device
+        x = random_crop_shift(x, self.cfg.crop_scale, self.cfg.shift_pad)
         j = self.cfg.color_jitter
         if j > 0:
             u = lambda *shape: (torch.rand(b, *shape, device=dev) * 2 - 1) * j
@@ -232,8 +226,3 @@ def build_encoder(cfg: EncoderConfig) -> nn.Module:
     if cfg.kind == "conv":
         return ConvEncoder(cfg)
     return efficientnet_lite0(cfg) if cfg.kind == "efficientnet_lite0" else resnet(cfg)
-
-
-def mlp(inp: int, hidden: int, out: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(inp, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, hidden), nn.ReLU(inplace=True),
-                         nn.Linear(hidden, out))  # fmt: skip

@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 
 from vidreward.models.base import ModelConfig, RewardModel, pair_features
-from vidreward.models.encoder import mlp
+from vidreward.nn import mlp
 
 
 class HoldR(RewardModel):

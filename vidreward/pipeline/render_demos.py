@@ -236,9 +236,13 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
     for attempt in range(5):
         seed = episode_seed(cfg.seed, task, episode, attempt)
         rng = np.random.default_rng([seed, 17])
-        speed = float(rng.uniform(*cfg.speed_range))
-        demonstrator = Demonstrator(task, speed, cfg.pause_prob, rng)
-        max_steps = int(cfg.max_steps / speed / (1 - cfg.pause_prob))
+        # Some scripted experts fail when slowed down (push, door-open): each retry moves the speed a quarter
+        # of the way to full speed and hesitates less, so the last attempt is the expert as written.
+        drawn = float(rng.uniform(*cfg.speed_range))
+        speed = drawn + (1.0 - drawn) * attempt / 4
+        pause_prob = cfg.pause_prob * (1 - attempt / 4)
+        demonstrator = Demonstrator(task, speed, pause_prob, rng)
+        max_steps = int(cfg.max_steps / speed / (1 - pause_prob))
         env = make_env(task, seed, max_episode_steps=max_steps + cfg.tail_steps + 1)
         renderer = FrameRenderer(env, cfg.size, cfg.size)
         every = int(round(CONTROL_HZ / cfg.fps))

@@ -5,20 +5,13 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from vidreward.nn import mlp
+
 
 def soft_update(net: nn.Module, target: nn.Module, tau: float) -> None:
     with torch.no_grad():
         for p, tp in zip(net.parameters(), target.parameters()):
             tp.lerp_(p, tau)
-
-
-def mlp(inp: int, hidden: int, out: int, depth: int = 2) -> nn.Sequential:
-    layers, d = [], inp
-    for _ in range(depth):
-        layers += [nn.Linear(d, hidden), nn.ReLU(inplace=True)]
-        d = hidden
-    layers.append(nn.Linear(d, out))
-    return nn.Sequential(*layers)
 
 
 class TwinQ(nn.Module):

@@ -15,7 +15,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from vidreward.rl_finetune.common import TwinQ, mlp, soft_update
+from vidreward.nn import mlp, random_crop_shift
+from vidreward.rl_finetune.common import TwinQ, soft_update
 
 
 @dataclass
@@ -45,18 +46,6 @@ class PixelEncoder(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.convnet(obs.float() / 255.0 - 0.5).flatten(1)
-
-
-def random_shift(x: torch.Tensor, pad: int) -> torch.Tensor:
-    """DrQ random shift: replicate-pad by ``pad`` and resample at a random integer offset per image."""
-    n, _, h, w = x.shape
-    x = F.pad(x.float(), (pad,) * 4, mode="replicate")
-    eps = 1.0 / (h + 2 * pad)
-    arange = torch.linspace(-1.0 + eps, 1.0 - eps, h + 2 * pad, device=x.device)[:h]
-    arange = arange.unsqueeze(0).repeat(h, 1).unsqueeze(2)
-    base_grid = torch.cat([arange, arange.transpose(1, 0)], dim=2).unsqueeze(0).repeat(n, 1, 1, 1)
-    shift = torch.randint(0, 2 * pad + 1, size=(n, 1, 1, 2), device=x.device, dtype=x.dtype) * 2.0 / (h + 2 * pad)
-    return F.grid_sample(x, base_grid + shift, padding_mode="zeros", align_corners=False)
 
 
 class Actor(nn.Module):
@@ -113,9 +102,9 @@ class DrQv2Agent:
         return (mu + noise).clamp(-1, 1)
 
     def update(self, batch: dict, step: int) -> dict:
-        obs = random_shift(batch["pixels"], self.cfg.shift_pad)
-        next_obs = random_shift(batch["next_pixels"], self.cfg.shift_pad)
-        a, r, disc = batch["action"], batch["reward"], batch["discount"]
+        obs = random_crop_shift(batch["pixels"].float(), 1.0, self.cfg.shift_pad, whole_pixels=True)  # DrQ's shift
+        next_obs = random_crop_shift(batch["next_pixels"].float(), 1.0, self.cfg.shift_pad, whole_pixels=True)
+        a, r, discount = batch["action"], batch["reward"], batch["discount"]
         h = self.encoder(obs * 1.0)
         with torch.no_grad():
             h2 = self.encoder(next_obs)
@@ -123,7 +112,7 @@ class DrQv2Agent:
             mu2, _ = self.actor(h2, std)
             a2 = self._sample(mu2, std)
             tq1, tq2 = self.critic_target(h2, a2)
-            target_Q = r + disc * torch.min(tq1, tq2)
+            target_Q = r + discount * torch.min(tq1, tq2)
         q1, q2 = self.critic(h, a)
         critic_loss = F.mse_loss(q1, target_Q) + F.mse_loss(q2, target_Q)
         self.encoder_opt.zero_grad(set_to_none=True)

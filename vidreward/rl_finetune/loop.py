@@ -1,7 +1,11 @@
 """``vidreward rl``: learn a Meta-World policy with a frozen video reward.
 
-The loop alone owns environments, replay, rewards, the online discriminator, evaluation, logging and
-checkpoints; agents only ``act`` and ``update``. Outputs in ``OUT``::
+``Workspace`` (drqv2's layout) creates every piece in ``__init__`` and runs them: collection
+(``collect.Collector``: envs, actions, base rewards), updates (agent steps on replay batches whose rewards
+``relabel.Relabeller`` recomputes with the current discriminator), the online discriminator's own updates,
+evaluation (``evaluation.Evaluator``), logging (``vidreward.csvlog.CSVLog``) and checkpoints (agent,
+discriminator and counters here; the replay saves itself). Agents only ``act`` and ``update``. Outputs in
+``OUT``::
 
     config.yaml    resolved settings
     train.csv      env step, steps/s, reward statistics, share of step time spent on rewards, losses
@@ -26,8 +30,13 @@ import torch
 import yaml
 from tqdm import tqdm
 
+from vidreward.csvlog import CSVLog
+from vidreward.rl_finetune.collect import Collector, Transition
 from vidreward.rl_finetune.drqv2 import DrQv2Agent, DrQv2Config
 from vidreward.rl_finetune.envs import EnvSpec, VecEnv
+from vidreward.rl_finetune.evaluation import Evaluator
+from vidreward.rl_finetune.expert import expert_frames, goal_image
+from vidreward.rl_finetune.relabel import Relabeller
 from vidreward.rl_finetune.replay import ReplayBuffer
 from vidreward.rl_finetune.rewards import MODEL_REWARDS, RewardFunction, RewardSpec
 from vidreward.rl_finetune.sac import SACAgent, SACConfig
@@ -94,359 +103,209 @@ class RLConfig:
             self.n_step = 3
 
 
-def expert_frames(
-    shard_dirs: list[Path], task: str, camera: str, size: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The task's expert clips seen from ``camera``: all their frames, the goal frame (last frame of a clip
-    not trained on, un-jittered where there is one), and each clip's last two frames (VICE's goal states).
-    Where un-jittered clips exist, only they are returned: the policy is rendered from the named camera, and
-    an expert-vs-policy discriminator must not be able to tell them apart by the viewpoint."""
-    from vidreward.datasets.image import resize_frames
-    from vidreward.datasets.shards import FrameShards
-
-    clips = []  # (jitter, not-held-out, clip_id, frames)
-    for d in shard_dirs:
-        shards = FrameShards(d)
-        df = shards.clips
-        if "task" not in df:
-            raise ValueError(f"{d}/manifest.parquet has no task column; cannot select expert clips of {task}")
-        sel = df[(df["task"] == task) & ((df["camera"] == camera) if "camera" in df else True)]
-        for _, row in sel.iterrows():
-            jitter = float(row["jitter"]) if "jitter" in row and row["jitter"] == row["jitter"] else 0.0
-            held_out = row["split"] in ("validation", "val", "test")  # not trained on
-            clips.append((jitter, 0 if held_out else 1, row["clip_id"], resize_frames(shards.frames(row["clip_id"]), size)))
-    if not clips:
-        raise ValueError(f"no expert clips of task {task} from camera {camera} in {', '.join(map(str, shard_dirs))}")
-    canonical = [c for c in clips if c[0] == 0]
-    clips = canonical or clips
-    goal = sorted(clips, key=lambda c: c[:3])[0][3][-1]
-    return np.concatenate([c[3] for c in clips]), goal, np.concatenate([c[3][-2:] for c in clips])
-
-
-class CSVLog:
-    def __init__(self, path: Path, resume: bool):
-        self.path, self.fields = path, None
-        if resume and path.exists():
-            with path.open() as f:
-                self.fields = csv.DictReader(f).fieldnames
-        elif path.exists():
-            path.unlink()
-
-    def write(self, row: dict) -> None:
-        new = [k for k in row if k not in (self.fields or [])]
-        if new:  # first row, or a metric that appears later (e.g. losses once updates start)
-            old = []
-            if self.fields is not None:
-                with self.path.open() as f:
-                    old = list(csv.DictReader(f))
-            self.fields = [*(self.fields or []), *new]
-            with self.path.open("w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=self.fields)
-                w.writeheader()
-                w.writerows(old)
-        with self.path.open("a", newline="") as f:
-            csv.DictWriter(f, fieldnames=self.fields).writerow(row)
-
-
-class Trainer:
+class Workspace:
     def __init__(self, cfg: RLConfig):
         self.cfg = cfg
+        out = cfg.output
+        self.resumed = cfg.resume and (out / "checkpoint.pt").exists()
+        if not self.resumed and (out / "eval.csv").exists() and not cfg.resume:
+            raise FileExistsError(f"{out} already holds a run; pass --resume to continue it")
         torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
-        spec = RewardSpec(cfg.reward, cfg.alpha, cfg.plus_sparse)
-        self.spec = spec
-        need_expert = spec.uses_disc or spec.uses_model or cfg.reward == "pixel"
-        self.expert, self.goal = None, None
-        if need_expert:
-            if not cfg.expert_shards:
-                raise ValueError(f"--reward {cfg.reward} needs --expert-shards with clips of {cfg.task}")
-            self.expert, self.goal, self.expert_ends = expert_frames(cfg.expert_shards, cfg.task, cfg.camera, cfg.size)
-        if cfg.goal_image is not None:
-            import cv2
-
-            img = cv2.imread(str(cfg.goal_image))
-            if img is None:
-                raise ValueError(f"cannot read --goal-image {cfg.goal_image}")
-            from vidreward.datasets.image import resize_frames, shard_frame
-
-            self.goal = resize_frames(shard_frame(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), cfg.size)[None], cfg.size)[0]
-        model = None
-        if spec.uses_model:
-            from vidreward.models import load_reward
-
-            model = load_reward(Path(cfg.reward_run) / MODEL_REWARDS[cfg.reward], device=cfg.device)
-        pixel = None
-        if cfg.reward == "pixel":
-            from vidreward.eval.baselines import PixelDistance
-
-            pixel = PixelDistance(cfg.size)
-        self.reward_fn = RewardFunction(spec, model, self.goal, pixel)
-        self.disc = None
+        self.spec = spec = RewardSpec(cfg.reward, cfg.alpha, cfg.plus_sparse)
+        self.reward_fn, positives = self._reward(spec)
+        self.discriminator = None
         if spec.uses_disc:
             from vidreward.rl_finetune.discriminator import OnlineDiscriminator
 
-            self.disc = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
-            # VICE: the positives are the expert goal frames only (last frame of each clip ~ goal states).
-            self.disc_positives = self.expert if cfg.reward != "vice" else self.expert_ends
-        self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed, cfg.render_size), cfg.num_envs)
-        E = cfg.num_envs
+            self.discriminator = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
+        self.env = VecEnv(self._env_spec(), cfg.num_envs)
         if cfg.agent == "sac":
             self.agent = SACAgent(self.env.state_dim, self.env.action_dim, SACConfig(), cfg.device)
         else:
             self.agent = DrQv2Agent((3 * cfg.frame_stack, cfg.size, cfg.size), self.env.action_dim, DrQv2Config(),
                                     cfg.device)  # fmt: skip
-        cap = cfg.steps + E * cfg.horizon
-        self.replay = ReplayBuffer(
-            cap, E, self.env.state_dim, self.env.action_dim, (cfg.size, cfg.size, 3), cfg.horizon
-        )
+        self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
+                                   self.env.action_dim, (cfg.size, cfg.size, 3), cfg.horizon)  # fmt: skip
+        self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives)
+        self.collector = Collector(self.env, self.reward_fn, cfg.horizon, cfg.frame_stack, self.agent.uses_pixels)
+        out.mkdir(parents=True, exist_ok=True)
+        self.train_log, eval_log = CSVLog(out / "train.csv", self.resumed), CSVLog(out / "eval.csv", self.resumed)
+        self.evaluator = Evaluator(self.collector, self.agent, self.relabeller.online, cfg.eval_episodes, eval_log)
         self.step = 0  # env steps
-        self.updates = 0
-        self.episode_counter = 0
-        self.last_eval: list[dict] = []
-        self._calibrated = False
-        self._logit_cache, self._logit_version = np.zeros(0, np.float32), -1
+        self.updates = 0  # agent gradient updates
+        self._pending = 0.0  # updates owed (utd x env steps since learning started)
+        self._metrics: dict = {}  # latest losses, logged every log_every steps
+        self._t_start, self._step_start = time.time(), 0
+        self._bar = None
 
-    # ------------------------------------------------------------------------------------------------
-    def disc_logits(self, idx: np.ndarray) -> np.ndarray:
-        """D's logits of replay frames ``idx``, cached per discriminator version: a frame is scored at most
-        once between two D updates (the same frame is sampled many times by n-step returns and batches)."""
-        if self._logit_version != self.disc.updates or len(self._logit_cache) < self.replay.capacity:
-            self._logit_cache = np.full(self.replay.capacity, np.nan, np.float32)
-            self._logit_version = self.disc.updates
-        cache = self._logit_cache
-        flat = np.asarray(idx).ravel()
-        todo = np.unique(flat[np.isnan(cache[flat])])
-        if len(todo):
-            cache[todo] = self.disc.logit(self.replay.next_frame[todo])
-        return cache[idx]
+    def _reward(self, spec: RewardSpec) -> tuple[RewardFunction, np.ndarray | None]:
+        """The reward function, and the discriminator's positives (expert frames; VICE: their goal frames)."""
+        cfg = self.cfg
+        goal, positives = None, None
+        if spec.uses_disc or spec.uses_model or cfg.reward == "pixel":
+            if not cfg.expert_shards:
+                raise ValueError(f"--reward {cfg.reward} needs --expert-shards with clips of {cfg.task}")
+            frames, goal, ends = expert_frames(cfg.expert_shards, cfg.task, cfg.camera, cfg.size)
+            positives = ends if cfg.reward == "vice" else frames
+        if cfg.goal_image is not None:
+            goal = goal_image(cfg.goal_image, cfg.size)
+        model = pixel = None
+        if spec.uses_model:
+            from vidreward.models import load_reward
 
-    def rewards_at(self, idx: np.ndarray) -> np.ndarray:
-        base = self.replay.base[idx]
-        logit = self.disc_logits(idx) if self.disc is not None else None
-        return self.reward_fn.total(base, logit)
+            model = load_reward(Path(cfg.reward_run) / MODEL_REWARDS[cfg.reward], device=cfg.device)
+        if cfg.reward == "pixel":
+            from vidreward.eval.baselines import PixelDistance
 
+            pixel = PixelDistance(cfg.size)
+        return RewardFunction(spec, model, goal, pixel), positives
+
+    def _env_spec(self) -> EnvSpec:
+        c = self.cfg
+        return EnvSpec(c.task, c.camera, c.size, c.horizon, c.seed, c.render_size)
+
+    # --- updates ----------------------------------------------------------------------------------------
     def sample_batch(self) -> dict:
         cfg, rb = self.cfg, self.replay
         idx = rb.sample_indices(self.rng, cfg.batch_size, cfg.n_step)
-        ret, disc, last = rb.nstep(idx, cfg.n_step, cfg.gamma, self.rewards_at)
-        dev = cfg.device
-        batch = {"state": rb.state[idx], "action": rb.action[idx], "reward": ret, "discount": disc,
+        ret, discount, last = rb.nstep(idx, cfg.n_step, cfg.gamma, self.relabeller.rewards)
+        batch = {"state": rb.state[idx], "action": rb.action[idx], "reward": ret, "discount": discount,
                  "next_state": rb.next_state[last]}  # fmt: skip
-        batch = {k: torch.as_tensor(v, device=dev, dtype=torch.float32) for k, v in batch.items()}
+        batch = {k: torch.as_tensor(v, device=cfg.device, dtype=torch.float32) for k, v in batch.items()}
         if self.agent.uses_pixels:
-            batch["pixels"] = torch.as_tensor(rb.stack(idx, cfg.frame_stack), device=dev)
-            batch["next_pixels"] = torch.as_tensor(rb.stack(last, cfg.frame_stack, next_obs=True), device=dev)
+            batch["pixels"] = torch.as_tensor(rb.stack(idx, cfg.frame_stack), device=cfg.device)
+            batch["next_pixels"] = torch.as_tensor(rb.stack(last, cfg.frame_stack, next_obs=True), device=cfg.device)
         return batch
 
-    def obs(self, state: np.ndarray, stack: list[np.ndarray]) -> dict:
-        out = {"state": state}
-        if self.agent.uses_pixels:
-            out["pixels"] = np.concatenate(stack[-self.cfg.frame_stack :], axis=-1).transpose(0, 3, 1, 2)
-        return out
+    def update_agent(self) -> None:
+        """The gradient updates owed for this vector step (``utd`` per env step); runs while the envs step."""
+        if self.step < self.cfg.seed_steps:
+            return
+        self._pending += self.cfg.utd * self.cfg.num_envs
+        while self._pending >= 1:
+            self._metrics.update(self.agent.update(self.sample_batch(), self.updates))
+            self.updates += 1
+            self._pending -= 1
 
-    def update_disc(self) -> dict:
-        n = self.cfg.disc_batch
-        pos = self.disc_positives[self.rng.integers(0, len(self.disc_positives), n)]
-        neg = self.replay.next_frame[self.rng.integers(0, self.replay.size, n)]
-        return self.disc.update(pos, neg)
+    # --- collection ---------------------------------------------------------------------------------------
+    def act(self, obs: dict) -> np.ndarray:
+        if self.step < self.cfg.seed_steps:
+            return self.rng.uniform(-1, 1, (self.cfg.num_envs, self.env.action_dim)).astype(np.float32)
+        return self.agent.act(obs, self.step, False)
 
-    # ------------------------------------------------------------------------------------------------
-    def run_episode(self, eval_mode: bool, record: bool = False, bar=None) -> dict:
+    def store(self, tr: Transition) -> bool:
+        """Keep a training transition; update D and log on schedule. True once the step budget is spent."""
         cfg, E = self.cfg, self.cfg.num_envs
-        state, frame = self.env.reset()
-        ids = np.arange(self.episode_counter, self.episode_counter + E)
-        self.episode_counter += E
-        if not eval_mode:
-            self.replay.start_episodes(list(ids), frame)
-        stack = [frame] * cfg.frame_stack
-        if not self._calibrated:  # HOLD's T, from the first reset frames
-            self.reward_fn.calibrate(frame)
-            self._calibrated = True
-        ret_env, ret_learned = np.zeros(E), np.zeros(E)
-        success = np.zeros(E, bool)
-        rec = {"states": [state], "frames": [frame], "actions": [], "env_reward": [], "learned": [], "success": []}
-        t_reward = t_total = 0.0
-        metrics: dict = {}
-        for t in range(cfg.horizon):
-            t0 = time.perf_counter()
-            if not eval_mode and self.step < cfg.seed_steps:
-                action = self.rng.uniform(-1, 1, (E, self.env.action_dim)).astype(np.float32)
-            else:
-                action = self.agent.act(self.obs(state, stack), self.step, eval_mode)
-            self.env.step_async(action)
-            if not eval_mode and self.step >= cfg.seed_steps:
-                # Gradient updates run while the envs simulate and render this step.
-                self._pending += cfg.utd * E
-                while self._pending >= 1:
-                    metrics.update(self.agent.update(self.sample_batch(), self.updates))
-                    self.updates += 1
-                    self._pending -= 1
-            next_state, env_r, succ, next_frame = self.env.step_wait()
-            t1 = time.perf_counter()
-            base = self.reward_fn.base(next_frame, env_r, succ, start=frame)  # frame: the reset frames (s_0)
-            t_reward += time.perf_counter() - t1
-            success |= succ
-            ret_env += env_r
-            if eval_mode:
-                logit = self.disc.logit(next_frame) if self.disc is not None else None
-                learned = self.reward_fn.total(base, logit)
-                ret_learned += learned
-                if record:
-                    for k, v in (("states", next_state), ("frames", next_frame), ("actions", action),
-                                 ("env_reward", env_r), ("learned", learned), ("success", succ)):  # fmt: skip
-                        rec[k].append(v)
-            else:
-                self.replay.add(state, action, next_state, next_frame, base, env_r, succ, t, ids)
-                self.step += E
-                if self.disc is not None and self.step % cfg.disc_every < E:
-                    metrics.update(self.update_disc())
-                if bar is not None:
-                    bar.update(E)
-                if self.step % cfg.log_every < E:
-                    self._log_train(metrics)
-                if self.step >= cfg.steps:
-                    t_total += time.perf_counter() - t0
-                    break
-            state, stack = next_state, stack[1:] + [next_frame]
-            t_total += time.perf_counter() - t0
-        self._t_reward += t_reward
-        self._t_total += t_total
-        return {"success": success, "ret_env": ret_env, "ret_learned": ret_learned, "record": rec}
+        self.replay.add(tr.state, tr.action, tr.next_state, tr.next_frame, tr.base, tr.env_reward, tr.success,
+                        tr.t, tr.ids)  # fmt: skip
+        self.step += E
+        if self.discriminator is not None and self.step % cfg.disc_every < E:
+            self._metrics.update(self.relabeller.update_discriminator(self.rng, cfg.disc_batch))
+        if self._bar is not None:
+            self._bar.update(E)
+        if self.step % cfg.log_every < E:
+            self.log_train()
+        return self.step >= cfg.steps
 
-    def _log_train(self, metrics: dict) -> None:
+    def train_episode(self) -> None:
+        self._metrics = {}
+        self.collector.episode(self.act, on_reset=self.replay.start_episodes, during_step=self.update_agent,
+                               after_step=self.store)  # fmt: skip
+
+    def log_train(self) -> None:
         n = self.replay.size
         recent = self.replay.base[max(0, n - self.cfg.log_every) : n]
         elapsed = time.time() - self._t_start
+        c = self.collector
         row = {"step": self.step, "steps_per_s": round((self.step - self._step_start) / max(elapsed, 1e-9), 2),
-               "reward_time_frac": round(self._t_reward / max(self._t_total, 1e-9), 4),
+               "reward_time_frac": round(c.time_reward / max(c.time_total, 1e-9), 4),
                "base_reward_mean": float(recent.mean()) if len(recent) else math.nan,
                "base_reward_std": float(recent.std()) if len(recent) else math.nan,
-               "updates": self.updates, **{k: float(v) for k, v in metrics.items()}}  # fmt: skip
+               "updates": self.updates, **{k: float(v) for k, v in self._metrics.items()}}  # fmt: skip
         self.train_log.write(row)
 
-    def evaluate(self) -> dict:
-        rounds = math.ceil(self.cfg.eval_episodes / self.cfg.num_envs)
-        results = [self.run_episode(eval_mode=True, record=True) for _ in range(rounds)]
-        succ = np.concatenate([r["success"] for r in results])[: self.cfg.eval_episodes]
-        row = {"step": self.step, "success_rate": float(succ.mean()),
-               "return_env": float(np.concatenate([r["ret_env"] for r in results]).mean()),
-               "return_learned": float(np.concatenate([r["ret_learned"] for r in results]).mean()),
-               "episodes": len(succ)}  # fmt: skip
-        self.eval_log.write(row)
-        self.last_eval = results
-        return row
-
-    # ------------------------------------------------------------------------------------------------
+    # --- checkpoints --------------------------------------------------------------------------------------
     def save(self) -> None:
         out = self.cfg.output
         state = {"agent": self.agent.state_dict(), "step": self.step, "updates": self.updates,
-                 "episode_counter": self.episode_counter, "rng": self.rng.bit_generator.state,
+                 "episode_counter": self.collector.episodes, "rng": self.rng.bit_generator.state,
                  "reward_scale": self.reward_fn.scale, "torch_rng": torch.get_rng_state()}  # fmt: skip
-        if self.disc is not None:
-            state["disc"] = self.disc.state_dict()
-            state["disc_opt"] = self.disc.opt.state_dict()
+        if self.discriminator is not None:
+            state["disc"] = self.discriminator.state_dict()
+            state["disc_opt"] = self.discriminator.opt.state_dict()
         torch.save(state, out / "checkpoint.pt.tmp")
-        rb, n = self.replay, self.replay.size
-        np.savez(out / "replay.tmp.npz", state=rb.state[:n], next_state=rb.next_state[:n], action=rb.action[:n],
-                 base=rb.base[:n], env_reward=rb.env_reward[:n], success=rb.success[:n], t=rb.t[:n],
-                 next_frame=rb.next_frame[:n], episode=rb.episode[:n],
-                 reset_ids=np.array(list(rb.reset_frames), np.int64),
-                 reset_frames=np.stack(list(rb.reset_frames.values())) if rb.reset_frames else np.zeros((0,)))  # fmt: skip
-        os.replace(out / "replay.tmp.npz", out / "replay.npz")
+        self.replay.save(out / "replay.npz")
         os.replace(out / "checkpoint.pt.tmp", out / "checkpoint.pt")
 
     def load(self) -> None:
         out = self.cfg.output
         state = torch.load(out / "checkpoint.pt", map_location="cpu", weights_only=False)
         self.agent.load_state_dict(state["agent"])
-        self.step, self.updates, self.episode_counter = state["step"], state["updates"], state["episode_counter"]
+        self.step, self.updates, self.collector.episodes = state["step"], state["updates"], state["episode_counter"]
         self.rng.bit_generator.state = state["rng"]
         self.reward_fn.scale = state["reward_scale"]
-        self._calibrated = True
+        self.collector.calibrated = True
         torch.set_rng_state(state["torch_rng"])
-        if self.disc is not None:
-            self.disc.load_state_dict(state["disc"])
-            self.disc.opt.load_state_dict(state["disc_opt"])
-        data = np.load(out / "replay.npz")
-        rb, n = self.replay, len(data["t"])
-        for k in ("state", "next_state", "action", "base", "env_reward", "success", "t", "next_frame", "episode"):
-            getattr(rb, k)[:n] = data[k]
-        rb.size = n
-        rb.reset_frames = {int(i): f for i, f in zip(data["reset_ids"], data["reset_frames"])}
+        if self.discriminator is not None:
+            self.discriminator.load_state_dict(state["disc"])
+            self.discriminator.opt.load_state_dict(state["disc_opt"])
+        self.replay.load(out / "replay.npz")
 
+    # --- the run ------------------------------------------------------------------------------------------
     def run(self) -> dict:
         cfg, out = self.cfg, self.cfg.output
-        out.mkdir(parents=True, exist_ok=True)
-        resumed = cfg.resume and (out / "checkpoint.pt").exists()
-        if not resumed and (out / "eval.csv").exists() and not cfg.resume:
-            raise FileExistsError(f"{out} already holds a run; pass --resume to continue it")
         (out / "config.yaml").write_text(yaml.safe_dump({k: str(v) if isinstance(v, Path) else
                                                          ([str(x) for x in v] if isinstance(v, list) else v)
                                                          for k, v in asdict(cfg).items()}, sort_keys=False))  # fmt: skip
-        self.train_log, self.eval_log = CSVLog(out / "train.csv", resumed), CSVLog(out / "eval.csv", resumed)
-        if resumed:
+        if self.resumed:
             self.load()
-        self._pending, self._t_reward, self._t_total = 0.0, 0.0, 0.0
         self._t_start, self._step_start = time.time(), self.step
         next_eval = (self.step // cfg.eval_every + 1) * cfg.eval_every
-        bar = tqdm(
-            total=cfg.steps, initial=self.step, desc=f"rl {cfg.task} {cfg.reward}", unit="step", dynamic_ncols=True
-        )
+        self._bar = tqdm(total=cfg.steps, initial=self.step, desc=f"rl {cfg.task} {cfg.reward}", unit="step",
+                         dynamic_ncols=True)  # fmt: skip
         try:
             if self.step == 0:
-                self.evaluate()
+                self.evaluator(self.step)
             while self.step < cfg.steps:
-                self.run_episode(eval_mode=False, bar=bar)
+                self.train_episode()
                 if self.step >= next_eval or self.step >= cfg.steps:
-                    row = self.evaluate()
-                    bar.set_postfix(success=f"{row['success_rate']:.2f}")
+                    row = self.evaluator(self.step)
+                    self._bar.set_postfix(success=f"{row['success_rate']:.2f}")
                     next_eval += cfg.eval_every
                     self.save()
         finally:
-            bar.close()
+            self._bar.close()
             self.env.close()
-        if not self.last_eval:
-            self.env = VecEnv(EnvSpec(cfg.task, cfg.camera, cfg.size, cfg.horizon, cfg.seed, cfg.render_size), cfg.num_envs)
+        if not self.evaluator.last:  # resumed at the end: evaluate once more for the recording
+            self.env = self.collector.env = VecEnv(self._env_spec(), cfg.num_envs)
             try:
-                self.evaluate()
+                self.evaluator(self.step)
             finally:
                 self.env.close()
-        episodes = self.eval_episodes()
+        self.write_outputs()
+        summary = {"step": self.step, "final_success_rate": self._last_eval_row()}
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
+
+    def write_outputs(self) -> None:
+        cfg = self.cfg
         from vidreward.rl_finetune.outputs import write_episodes_rrd
 
-        write_episodes_rrd(out / "episodes.rrd", episodes, cfg.camera, cfg.reward)
+        episodes = self.evaluator.episodes(cfg.task, cfg.camera)
+        write_episodes_rrd(cfg.output / "episodes.rrd", episodes, cfg.camera, cfg.reward)
         if cfg.export_lerobot is not None:
             from vidreward.datasets.lerobot_io import write_lerobot
 
             write_lerobot(cfg.export_lerobot, ({k: v for k, v in e.items() if k != "learned"} for e in episodes),
                           fps=80, cameras=[cfg.camera], size=cfg.size, repo_id=f"vidreward/rl-{cfg.task}")  # fmt: skip
-        summary = {"step": self.step, "final_success_rate": self._last_eval_row()}
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        return summary
 
     def _last_eval_row(self) -> float:
         with (self.cfg.output / "eval.csv").open() as f:
             rows = list(csv.DictReader(f))
         return float(rows[-1]["success_rate"]) if rows else math.nan
 
-    def eval_episodes(self) -> list[dict]:
-        """The last evaluation's episodes, one dict per episode (LeRobot/Rerun layout)."""
-        eps = []
-        for res in self.last_eval:
-            rec = res["record"]
-            for e in range(self.cfg.num_envs):
-                eps.append({
-                    "states": np.stack([s[e] for s in rec["states"]]),
-                    "actions": np.stack([a[e] for a in rec["actions"]]),
-                    "rewards": np.array([r[e] for r in rec["env_reward"]], np.float32),
-                    "learned": np.array([r[e] for r in rec["learned"]], np.float32),
-                    "successes": np.array([s[e] for s in rec["success"]], bool),
-                    f"frames_{self.cfg.camera}": np.stack([f[e] for f in rec["frames"]]),
-                    "task": self.cfg.task,
-                })  # fmt: skip
-        return eps[: self.cfg.eval_episodes]
-
 
 def run_rl(cfg: RLConfig) -> dict:
-    return Trainer(cfg).run()
+    return Workspace(cfg).run()

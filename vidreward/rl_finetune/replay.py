@@ -7,7 +7,12 @@ is stored (plus each episode's reset frame); observation frames and stacks are d
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
+
+STORED = ("state", "next_state", "action", "base", "env_reward", "success", "t", "next_frame", "episode")
 
 
 class ReplayBuffer:
@@ -26,6 +31,25 @@ class ReplayBuffer:
         self.episode = np.zeros(capacity, np.int64)
         self.reset_frames: dict[int, np.ndarray] = {}
         self.size = 0
+
+    def save(self, path: Path) -> None:
+        """The filled part and the episodes' reset frames as one ``.npz``, written to a temp name then renamed."""
+        path, n = Path(path), self.size
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        resets = np.stack(list(self.reset_frames.values())) if self.reset_frames else np.zeros((0,))
+        np.savez(tmp, **{k: getattr(self, k)[:n] for k in STORED}, reset_ids=np.array(list(self.reset_frames), np.int64),
+                 reset_frames=resets)  # fmt: skip
+        os.replace(tmp, path)
+
+    def load(self, path: Path) -> None:
+        data = np.load(path)
+        n = len(data["t"])
+        if n > self.capacity:
+            raise ValueError(f"{path} holds {n} transitions, more than this buffer's capacity {self.capacity}")
+        for k in STORED:
+            getattr(self, k)[:n] = data[k]
+        self.size = n
+        self.reset_frames = {int(i): f for i, f in zip(data["reset_ids"], data["reset_frames"])}
 
     def start_episodes(self, episode_ids: list[int], frames: np.ndarray) -> None:
         for e, f in zip(episode_ids, frames):
@@ -70,7 +94,7 @@ class ReplayBuffer:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """n-step return, discount and final index; ``rewards_at(indices) -> rewards`` relabels."""
         ret = np.zeros(len(idx), np.float32)
-        disc = np.ones(len(idx), np.float32)
+        discount = np.ones(len(idx), np.float32)
         last = idx.copy()
         alive = np.ones(len(idx), bool)
         for k in range(n_step):
@@ -79,8 +103,8 @@ class ReplayBuffer:
             r = np.zeros(len(idx), np.float32)
             if ok.any():
                 r[ok] = rewards_at(j[ok])
-            ret += np.where(ok, disc * r, 0.0)
-            disc = np.where(ok, disc * gamma, disc)
+            ret += np.where(ok, discount * r, 0.0)
+            discount = np.where(ok, discount * gamma, discount)
             last = np.where(ok, j, last)
             alive = ok & (self.t[np.minimum(j, self.size - 1)] < self.horizon - 1)
-        return ret, disc, last
+        return ret, discount, last

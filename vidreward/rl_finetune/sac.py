@@ -14,7 +14,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from vidreward.rl_finetune.common import TwinQ, mlp, soft_update
+from vidreward.nn import mlp
+from vidreward.rl_finetune.common import TwinQ, soft_update
 
 
 @dataclass
