@@ -12,7 +12,6 @@ on GPU). A run folder per model::
 
 from __future__ import annotations
 
-import csv
 import logging
 import math
 import os
@@ -27,6 +26,7 @@ import yaml
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from vidreward.csvlog import CSVLog
 from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
 from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views, same_view_first
 from vidreward.eval.metrics import mean_voc, paired_cf_auroc
@@ -228,34 +228,13 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     loader = DataLoader(sampler, batch_size=None, num_workers=cfg.num_workers,
                         persistent_workers=False, prefetch_factor=4 if cfg.num_workers else None)  # fmt: skip
     validator = Validator(shards, val_ids, cfg.val_clips, cfg.seed, cfg.resolution) if rank == 0 and val_ids else None
-    metrics_path = out / "metrics.csv"
-    fields = None
-    if rank == 0 and metrics_path.exists() and resumed is not None:
-        with metrics_path.open() as f:
-            rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start]
-            fields = list(rows[0].keys()) if rows else None
-        if fields:
-            with metrics_path.open("w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=fields)
-                w.writeheader()
-                w.writerows(rows)
-    elif rank == 0 and metrics_path.exists():
-        metrics_path.unlink()
+    metrics = CSVLog(out / "metrics.csv", resume=resumed is not None, keep_until=start) if rank == 0 else None
 
     def save(path: Path, step: int) -> None:
         tmp = path.with_suffix(".pt.tmp")
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "best": best,
                     "model_name": name, "model_config": model.cfg.to_dict()}, tmp)  # fmt: skip
         os.replace(tmp, path)
-
-    def log_row(row: dict) -> None:
-        nonlocal fields
-        if fields is None:
-            fields = list(row.keys())
-            with metrics_path.open("w", newline="") as f:
-                csv.DictWriter(f, fieldnames=fields).writeheader()
-        with metrics_path.open("a", newline="") as f:
-            csv.DictWriter(f, fieldnames=fields, extrasaction="ignore").writerow(row)
 
     model.train()
     bar = tqdm(total=cfg.steps, initial=start, desc=f"train {name}", unit="step", disable=rank != 0, dynamic_ncols=True)
@@ -286,7 +265,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
                 if score >= best or not best_path.exists():  # ties: the later step (a saturated metric)
                     best = score
                     save(best_path, step)
-            log_row(row)
+            metrics.write(row)
             save(last_path, step)
             bar.set_postfix(loss=f"{row['train/loss']:.3f}", **{val_key.split("/")[1]: f"{row[val_key]:.3f}"})
         if step >= cfg.steps:
