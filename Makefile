@@ -15,7 +15,7 @@ TRAIN_FLAGS ?=
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo shards train eval rl test bench lint clean
+.PHONY: setup demo shards train eval rl test bench bench-rl lint clean
 
 .venv/.deps-stamp: pyproject.toml
 	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
@@ -87,6 +87,15 @@ bench: setup $(RUN)/done
 	$(PY) bench/bench_shards.py
 	$(PY) bench/bench_train.py --shards $(DATA)/shards --run $(RUN)
 	$(PY) bench/bench_eval.py
+
+# The RL benchmark (long: hours on 2 cores; resumable, run it in the background, results under docs/results/rl).
+# First the agent check (our SAC beside stable-baselines3's, dense reward), then the rewards.
+BENCH_RL_TASKS ?= drawer-close-v3,button-press-topdown-v3,door-close-v3
+BENCH_RL_STEPS ?= 30000
+bench-rl: setup $(RUN)/done $(DATA)/shards-eval/manifest.parquet
+	$(PY) bench/bench_rl.py agent --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2
+	$(PY) bench/bench_rl.py rewards --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2 \
+		--reward-run $(RUN) --expert-shards $(DATA)/shards,$(DATA)/shards-eval
 
 lint: setup
 	.venv/bin/ruff check vidreward tests bench

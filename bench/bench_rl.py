@@ -1,13 +1,31 @@
-"""The headline RL benchmark: success rate vs env steps per reward and task. Resumable: runs whose
-``summary.json`` exists are skipped, so it can be completed over several sittings; run it in the
-background (``nohup .venv/bin/python bench/bench_rl.py ... &``).
+"""The RL benchmark: does a video reward make SAC learn faster than the sparse success reward?
 
-    .venv/bin/python bench/bench_rl.py --tasks reach-v3,drawer-close-v3 \
-        --rewards oracle,sparse,rank2reward,hold_c --seeds 0 --steps 20000 --utd 1
+Long and resumable: every run writes its evaluations as it goes, a finished run is skipped, an interrupted one
+continues from its checkpoint; run it in the background over several sittings (``make bench-rl``)::
 
-Writes ``bench/results/rl/<task>/<reward>/seed<k>/`` (the ``vidreward rl`` outputs), then
-``bench/results/rl/results.md`` (success at each evaluated budget, steps to 80 % success, steps/s) and
-``bench/results/rl/curves.png`` (``vidreward rl-compare``).
+    nohup .venv/bin/python bench/bench_rl.py rewards --tasks drawer-close-v3,button-press-topdown-v3,door-close-v3 \
+        --rewards sparse,hold_r,hold_c,rank2reward,gail,oracle --seeds 0,1,2 --steps 30000 --commit &
+
+Suites:
+
+- ``rewards``: ``vidreward rl`` (SAC from state) per task x reward x seed; ``hold_r`` and ``hold_c`` add the
+  sparse reward (HOLD's setting), ``rank2reward`` is Eq. 5 with the online discriminator.
+- ``agent``: the agent check: ``vidreward rl --agent sac`` beside stable-baselines3's SAC (``bench/sb3_sac.py``)
+  with the dense reward, same env, budget, envs and evaluation.
+- ``summary``: only aggregate what is there.
+
+Evidence, small and plain, committed (``--commit`` commits each finished run's files)::
+
+    docs/results/rl/<task>/<reward>/seed<k>/eval.csv   step, success_rate, return_env, episodes
+    docs/results/rl/<task>/<reward>/seed<k>/run.json   the exact command, versions, commit, wall time, steps/s
+    docs/results/rl/summary.csv                        task, reward, n_seeds, budget, final success IQM, ci_lo,
+                                                       ci_hi, steps_to_50, steps_to_80 (IQM curve)
+    docs/results/rl/summary.md, curves.png             the table and the per-task IQM curves with 95 % bands
+
+(``docs/results/rl-agent/`` for the agent suite.) Aggregation: the interquartile mean over runs
+(``rliable.metrics.aggregate_iqm``) with a 95 % stratified bootstrap interval (runs resampled with replacement
+within each task, as ``rliable.library.StratifiedBootstrap``; that class is not used because its ``arch``
+dependency does not import with pandas 3). Run folders (checkpoints, replay) live in ``bench/results/rl-work``.
 """
 
 from __future__ import annotations
@@ -15,83 +33,242 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent / "results" / "rl"
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+DOCS = REPO / "docs" / "results"
+WORK = HERE / "results" / "rl-work"
 
 
-def run_one(task: str, reward: str, seed: int, a) -> Path:
-    out = ROOT / task / reward / f"seed{seed}"
-    if (out / "summary.json").exists():
-        return out
-    cmd = [sys.executable, "-m", "vidreward", "rl", "--task", task, "--reward", reward, "--seed", str(seed),
-           "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
-           "--reward-run", a.reward_run, "--expert-shards", a.expert_shards, "--output", str(out),
-           "--utd", str(a.utd), "--log-every", "2500"]  # fmt: skip
-    if reward in ("hold_r", "hold_c"):
-        cmd.append("--plus-sparse")
-    if (out / "checkpoint.pt").exists():
-        cmd.append("--resume")
-    print(" ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True, stderr=subprocess.DEVNULL)
+def versions() -> dict:
+    import importlib.metadata as md
+
+    out = {}
+    for pkg in ("vidreward", "torch", "mujoco", "metaworld", "gymnasium", "stable-baselines3", "rliable", "numpy"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "vidreward", "bench"], cwd=REPO, capture_output=True,
+                           text=True).stdout.strip()  # fmt: skip
+    out["commit"] = commit + ("+dirty" if dirty else "")
     return out
 
 
-def rows(path: Path) -> list[dict]:
+def read_eval(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
     with path.open() as f:
-        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        return [{k: float(v) for k, v in r.items() if k in ("step", "success_rate", "return_env", "episodes")}
+                for r in csv.DictReader(f)]  # fmt: skip
 
 
-def table(outs: list[Path]) -> str:
-    lines = ["| task | reward | seed | " + " | ".join(f"success @{int(s)}" for s in _budgets(outs)) +
-             " | steps to 80 % | steps/s |", ""]  # fmt: skip
-    lines[1] = "|---" * (4 + len(_budgets(outs)) + 1) + "|"
-    for out in outs:
-        ev, tr = rows(out / "eval.csv"), rows(out / "train.csv")
-        by_step = {r["step"]: r["success_rate"] for r in ev}
-        hit = next((int(r["step"]) for r in ev if r["success_rate"] >= 0.8), None)
-        sps = tr[-1]["steps_per_s"] if tr else float("nan")
-        task, reward, seed = out.parts[-3], out.parts[-2], out.parts[-1]
-        cells = [f"{by_step[s]:.2f}" if s in by_step else "-" for s in _budgets(outs)]
-        lines.append(
-            f"| {task} | {reward} | {seed[4:]} | "
-            + " | ".join(cells)
-            + f" | {hit if hit else '> budget'} | {sps:.1f} |"
-        )
-    return "\n".join(lines)
+def finished(evidence: Path, steps: int) -> bool:
+    rows = read_eval(evidence / "eval.csv")
+    return bool(rows) and rows[-1]["step"] >= steps and (evidence / "run.json").exists()
 
 
-def _budgets(outs: list[Path]) -> list[float]:
-    steps = sorted({r["step"] for o in outs for r in rows(o / "eval.csv")})
-    return [s for s in steps if s > 0]
+def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
+    cmd = [sys.executable, "-m", "vidreward", "rl", "--task", task, "--reward", reward, "--seed", str(seed),
+           "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
+           "--horizon", str(a.horizon), "--utd", str(a.utd), "--log-every", str(a.eval_every), "--output", str(work)]  # fmt: skip
+    if reward not in ("sparse", "oracle"):
+        cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
+    if reward in ("hold_r", "hold_c"):
+        cmd.append("--plus-sparse")
+    return cmd
+
+
+def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
+    """Run (or resume) one run in ``work``; copy its eval.csv into ``evidence`` with run.json."""
+    if (work / "checkpoint.pt").exists() and "--resume" not in cmd and "vidreward" in cmd:
+        cmd = [*cmd, "--resume"]
+    print(f"[{time.strftime('%H:%M:%S')}] {label}: {' '.join(cmd)}", flush=True)
+    t0 = time.time()
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "HF_HUB_OFFLINE": "1"}
+    with (work.parent / f"{work.name}.log").open("a") as log:
+        subprocess.run(cmd, check=True, cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
+    evidence.mkdir(parents=True, exist_ok=True)
+    rows = read_eval(work / "eval.csv")
+    with (evidence / "eval.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["step", "success_rate", "return_env", "episodes"])
+        w.writeheader()
+        for r in rows:
+            w.writerow({"step": int(r["step"]), "success_rate": r["success_rate"], "return_env": round(r["return_env"], 3),
+                        "episodes": int(r["episodes"])})  # fmt: skip
+    sps = None
+    train = work / "train.csv"
+    if train.exists():
+        with train.open() as f:
+            tr = list(csv.DictReader(f))
+        sps = float(tr[-1]["steps_per_s"]) if tr else None
+    elif (work / "run.json").exists():
+        sps = json.loads((work / "run.json").read_text()).get("steps_per_s")
+    cmd_shown = [c.replace(str(REPO) + "/", "") for c in cmd]
+    cmd_shown[0] = ".venv/bin/python" if cmd_shown[0] == sys.executable else cmd_shown[0]
+    meta = {"command": " ".join(cmd_shown), "versions": versions(), "wall_s_this_sitting": round(time.time() - t0, 1),
+            "steps_per_s": sps, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}  # fmt: skip
+    (evidence / "run.json").write_text(json.dumps(meta, indent=1) + "\n")
+    if a.commit:
+        commit([evidence], f"bench-rl: {label}")
+
+
+def commit(paths: list[Path], message: str) -> None:
+    rel = [str(p.relative_to(REPO)) for p in paths]
+    for _ in range(5):  # another git command may hold the index lock for a moment
+        add = subprocess.run(["git", "add", "--", *rel], cwd=REPO, capture_output=True)
+        done = subprocess.run(["git", "commit", "-q", "-m", message, "--", *rel], cwd=REPO, capture_output=True)
+        if add.returncode == 0 and done.returncode in (0, 1):
+            return
+        time.sleep(2)
+
+
+# --- aggregation ------------------------------------------------------------------------------------------
+def iqm(x: np.ndarray) -> float:
+    from rliable import metrics
+
+    return float(metrics.aggregate_iqm(np.asarray(x, float).reshape(-1, 1)))
+
+
+def stratified_bootstrap_ci(scores: np.ndarray, reps: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95 % percentile interval of the IQM of ``scores`` (runs x tasks), runs resampled within each task."""
+    rng = np.random.default_rng(seed)
+    n, t = scores.shape
+    stats = np.empty(reps)
+    for i in range(reps):
+        idx = rng.integers(0, n, (n, t))
+        stats[i] = iqm(np.take_along_axis(scores, idx, 0))
+    return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
+
+
+def collect(root: Path) -> dict[tuple[str, str], list[list[dict]]]:
+    groups: dict[tuple[str, str], list[list[dict]]] = {}
+    for ev in sorted(root.glob("*/*/seed*/eval.csv")):
+        task, reward = ev.parts[-4], ev.parts[-3]
+        rows = read_eval(ev)
+        if rows:
+            groups.setdefault((task, reward), []).append(rows)
+    return groups
+
+
+def first_step(steps: list[float], curve: np.ndarray, level: float) -> int | None:
+    hit = np.flatnonzero(curve >= level)
+    return int(steps[hit[0]]) if len(hit) else None
+
+
+def summarise(root: Path, budget: int | None = None) -> list[dict]:
+    """summary.csv, summary.md and curves.png of every run under ``root``; runs are cut at ``budget`` and
+    only steps every seed of a (task, reward) has reached count."""
+    groups = collect(root)
+    out, curves = [], {}
+    for (task, reward), runs in sorted(groups.items()):
+        steps = sorted(set.intersection(*[{r["step"] for r in rows} for rows in runs]))
+        if budget is not None:
+            steps = [s for s in steps if s <= budget]
+        scores = np.array([[next(r["success_rate"] for r in rows if r["step"] == s) for s in steps] for rows in runs])
+        curve = np.array([iqm(scores[:, j]) for j in range(len(steps))])
+        band = np.array([stratified_bootstrap_ci(scores[:, j : j + 1], reps=500, seed=j) for j in range(len(steps))])
+        lo, hi = stratified_bootstrap_ci(scores[:, -1:])
+        curves[(task, reward)] = (steps, curve, band, len(runs))
+        out.append({"task": task, "reward": reward, "n_seeds": len(runs), "budget": int(steps[-1]),
+                    "final_success_iqm": round(curve[-1], 3), "ci_lo": round(lo, 3), "ci_hi": round(hi, 3),
+                    "steps_to_50": first_step(steps, curve, 0.5), "steps_to_80": first_step(steps, curve, 0.8)})  # fmt: skip
+    if not out:
+        return out
+    with (root / "summary.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(out[0]))
+        w.writeheader()
+        w.writerows(out)
+    lines = ["| task | reward | seeds | budget | final success IQM [95 % CI] | steps to 50 % | steps to 80 % |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in out:
+        s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
+        lines.append(f"| {r['task']} | {r['reward']} | {r['n_seeds']} | {r['budget']} | {r['final_success_iqm']:.2f} "
+                     f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} |")  # fmt: skip
+    (root / "summary.md").write_text("\n".join(lines) + "\n")
+    plot(curves, root / "curves.png")
+    return out
+
+
+def plot(curves: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = sorted({t for t, _ in curves})
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.4 * len(tasks), 3.5), squeeze=False)
+    for (task, reward), (steps, curve, band, n) in sorted(curves.items()):
+        ax = axes[0][tasks.index(task)]
+        (line,) = ax.plot(steps, curve, label=f"{reward} (n={n})")
+        ax.fill_between(steps, band[:, 0], band[:, 1], color=line.get_color(), alpha=0.15)
+        ax.set_title(task)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("success rate (IQM over seeds)")
+        ax.set_ylim(-0.03, 1.03)
+    for ax in axes[0]:
+        ax.legend(fontsize=7)
+    fig.suptitle("SAC success rate, IQM over seeds with 95 % stratified bootstrap bands", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--tasks", default="drawer-close-v3,reach-v3")
-    ap.add_argument("--rewards", default="sparse,oracle,rank2reward,hold_c")
-    ap.add_argument("--seeds", default="0")
-    ap.add_argument("--steps", type=int, default=20000)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("suite", choices=["rewards", "agent", "summary"])
+    ap.add_argument("--tasks", default="drawer-close-v3,button-press-topdown-v3,door-close-v3")
+    ap.add_argument("--rewards", default="sparse,hold_r,hold_c,rank2reward,gail,oracle")
+    ap.add_argument("--agents", default="vidreward,sb3", help="agent suite: which SACs")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--steps", type=int, default=30000)
     ap.add_argument("--eval-every", type=int, default=2500)
-    ap.add_argument("--eval-episodes", type=int, default=4)
-    ap.add_argument("--utd", type=float, default=1.0)
+    ap.add_argument("--eval-episodes", type=int, default=10)
+    ap.add_argument("--horizon", type=int, default=150)
+    ap.add_argument("--utd", type=float, default=0.5)
     ap.add_argument("--reward-run", default="runs/default")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval")
+    ap.add_argument("--order", choices=["seed-major", "task-major"], default="seed-major",
+                    help="seed-major: every task and reward gets seed 0 before any gets seed 1 (partial results stay balanced)")  # fmt: skip
+    ap.add_argument("--commit", action="store_true", help="git-commit each finished run's evidence")
     a = ap.parse_args()
-    outs = []
-    for seed in map(int, a.seeds.split(",")):
-        for task in a.tasks.split(","):
-            for reward in a.rewards.split(","):
-                outs.append(run_one(task, reward, seed, a))
-    ROOT.mkdir(parents=True, exist_ok=True)
-    md = table(outs)
-    (ROOT / "results.md").write_text(md + "\n")
-    subprocess.run([sys.executable, "-m", "vidreward", "rl-compare", *map(str, outs), "--output", str(ROOT / "curves.png")],
-                   check=True)  # fmt: skip
-    (ROOT / "results.json").write_text(json.dumps({"args": vars(a), "runs": [str(o) for o in outs]}, indent=2))
-    print(md)
+    seeds, tasks = [int(s) for s in a.seeds.split(",")], a.tasks.split(",")
+    if a.suite == "agent":
+        root = DOCS / "rl-agent"
+        names = a.agents.split(",")
+    else:
+        root = DOCS / "rl"
+        names = a.rewards.split(",")
+    jobs = [(s, t, n) for s in seeds for t in tasks for n in names]
+    if a.order == "task-major":
+        jobs.sort(key=lambda j: (j[1], j[2], j[0]))
+    if a.suite != "summary":
+        for seed, task, name in jobs:
+            evidence = root / task / name / f"seed{seed}"
+            if finished(evidence, a.steps):
+                continue
+            work = WORK / root.name / task / name / f"seed{seed}"
+            work.parent.mkdir(parents=True, exist_ok=True)
+            if a.suite == "agent" and name == "sb3":
+                cmd = [sys.executable, str(HERE / "sb3_sac.py"), "--task", task, "--reward", "oracle", "--seed", str(seed),
+                       "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
+                       "--horizon", str(a.horizon), "--output", str(work)]  # fmt: skip
+            else:
+                cmd = ours_command(task, "oracle" if a.suite == "agent" else name, seed, a, work)
+            run_one(cmd, work, evidence, f"{root.name} {task} {name} seed {seed}", a)
+            summarise(root)
+            if a.commit:
+                commit([root / "summary.csv", root / "summary.md", root / "curves.png"], f"bench-rl: {root.name} summary")
+    rows = summarise(root)
+    print((root / "summary.md").read_text() if rows else f"no finished runs under {root}")
 
 
 if __name__ == "__main__":
