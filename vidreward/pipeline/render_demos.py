@@ -227,58 +227,76 @@ def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
     tmp.replace(path)
 
 
+def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig, render: bool) -> dict | None:
+    """One attempt at an episode: the expert (at this attempt's speed) from the seeded initial state. With
+    ``render``, every view is rendered at every ``80 / fps``-th control step. None when the expert fails."""
+    rng = np.random.default_rng([seed, 17])
+    # Some scripted experts fail when slowed down (push, door-open): each retry moves the speed a quarter
+    # of the way to full speed and hesitates less, so the last attempt is the expert as written.
+    drawn = float(rng.uniform(*cfg.speed_range))
+    speed = drawn + (1.0 - drawn) * attempt / 4
+    pause_prob = cfg.pause_prob * (1 - attempt / 4)
+    demonstrator = Demonstrator(task, speed, pause_prob, rng)
+    max_steps = int(cfg.max_steps / speed / (1 - pause_prob))
+    env = make_env(task, seed, max_episode_steps=max_steps + cfg.tail_steps + 1)
+    renderer = FrameRenderer(env, cfg.size, cfg.size) if render else None
+    every = int(round(CONTROL_HZ / cfg.fps))
+    views = episode_views(cfg, episode, seed)
+    try:
+        if renderer is not None:
+            for cam in cfg.cameras:
+                renderer.set_jitter(cam, camera_pose(cfg, cam, episode, seed)[1])
+            renderer.set_appearance(episode_appearance(cfg, episode, seed)[1])
+        obs, _ = env.reset(seed=seed)
+        frames = {v: [renderer.render(cam)] if renderer else [] for v, (_, cam) in views.items()}
+        states, actions, rewards, successes = [obs.copy()], [], [], []
+        success_at = None
+        for t in range(max_steps + cfg.tail_steps):
+            action = demonstrator.act(obs)
+            obs, reward, terminated, truncated, info = env.step(action)
+            if renderer is not None and (t + 1) % every == 0:  # one simulation, every view at the same step
+                for v, (_, cam) in views.items():
+                    frames[v].append(renderer.render(cam))
+            states.append(obs.copy())
+            actions.append(action.astype(np.float32))
+            rewards.append(float(reward))
+            successes.append(bool(info["success"]))
+            if success_at is None and info["success"]:
+                success_at = t
+            if success_at is not None and t >= success_at + cfg.tail_steps:
+                break
+            if truncated and success_at is None:
+                break
+    finally:
+        if renderer is not None:
+            renderer.close()
+        env.close()
+    if success_at is None:
+        return None
+    return {"success_at": success_at, "speed": speed, "states": states, "actions": actions, "rewards": rewards,
+            "successes": successes, "frames": frames, "views": views}  # fmt: skip
+
+
 def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
-    """Worker task: run the expert for one (task, episode), write one webm per camera."""
+    """Worker task: run the expert for one (task, episode), write one webm per view. Attempts are first
+    simulated without rendering (physics is cheap, rendering a failed slow attempt is not), then the successful
+    one is simulated again, deterministically, with every view rendered."""
     task, episode = job
     record_path = cfg.output / ".episodes" / f"{task}-e{episode:04d}.json"
     if record_path.exists():
         return json.loads(record_path.read_text())
     for attempt in range(5):
         seed = episode_seed(cfg.seed, task, episode, attempt)
-        rng = np.random.default_rng([seed, 17])
-        # Some scripted experts fail when slowed down (push, door-open): each retry moves the speed a quarter
-        # of the way to full speed and hesitates less, so the last attempt is the expert as written.
-        drawn = float(rng.uniform(*cfg.speed_range))
-        speed = drawn + (1.0 - drawn) * attempt / 4
-        pause_prob = cfg.pause_prob * (1 - attempt / 4)
-        demonstrator = Demonstrator(task, speed, pause_prob, rng)
-        max_steps = int(cfg.max_steps / speed / (1 - pause_prob))
-        env = make_env(task, seed, max_episode_steps=max_steps + cfg.tail_steps + 1)
-        renderer = FrameRenderer(env, cfg.size, cfg.size)
-        every = int(round(CONTROL_HZ / cfg.fps))
-        try:
-            views = episode_views(cfg, episode, seed)
-            for cam in cfg.cameras:
-                renderer.set_jitter(cam, camera_pose(cfg, cam, episode, seed)[1])
-            look_id, look = episode_appearance(cfg, episode, seed)
-            renderer.set_appearance(look)
-            obs, _ = env.reset(seed=seed)
-            frames = {v: [renderer.render(cam)] for v, (_, cam) in views.items()}
-            states, actions, rewards, successes = [obs.copy()], [], [], []
-            success_at = None
-            for t in range(max_steps + cfg.tail_steps):
-                action = demonstrator.act(obs)
-                obs, reward, terminated, truncated, info = env.step(action)
-                if (t + 1) % every == 0:  # one simulation, every view rendered at the same step
-                    for v, (_, cam) in views.items():
-                        frames[v].append(renderer.render(cam))
-                states.append(obs.copy())
-                actions.append(action.astype(np.float32))
-                rewards.append(float(reward))
-                successes.append(bool(info["success"]))
-                if success_at is None and info["success"]:
-                    success_at = t
-                if success_at is not None and t >= success_at + cfg.tail_steps:
-                    break
-                if truncated and success_at is None:
-                    break
-        finally:
-            renderer.close()
-            env.close()
-        if success_at is not None:
+        if rollout(task, episode, seed, attempt, cfg, render=False) is None:
+            continue
+        run = rollout(task, episode, seed, attempt, cfg, render=True)
+        if run is not None:
             break
     else:
         raise RuntimeError(f"expert failed 5 attempts on {task} episode {episode}")
+    success_at, speed, views, frames = run["success_at"], run["speed"], run["views"], run["frames"]
+    states, actions, rewards, successes = run["states"], run["actions"], run["rewards"], run["successes"]
+    look_id = episode_appearance(cfg, episode, seed)[0]
     label, template, placeholders = task_text(task)
     entries = []
     for c, (pose, cam) in views.items():
