@@ -1,0 +1,71 @@
+"""Issue 10's transfer table, from the cells ``bench/transfer_table.sh`` trained and evaluated (never typed by hand).
+
+    .venv/bin/python bench/transfer_table.py bench/results/transfer [--copy docs/results/transfer]
+
+One table per slice of the held-out clips (new episodes of trained tasks from ``corner``; unseen camera
+``corner2``; egocentric ``gripperPOV``; unseen tasks), a row per cell (encoder, training data, objective), a
+column per model; cells ``voc / voc_other_goal / cross_view_voc / cf_auroc``. The baselines (same clips, same
+resolution in every cell) close each table; ✗ marks a learned number not above the best baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+from vidreward.eval.report import BASELINE_NAMES, not_above_baseline
+
+SLICES = {
+    "new episodes of trained tasks, camera corner": ("by_seen_task_camera", "seen/corner"),
+    "unseen camera corner2 (trained tasks)": ("by_seen_task_camera", "seen/corner2"),
+    "egocentric gripperPOV (trained tasks)": ("by_seen_task_camera", "seen/gripperPOV"),
+    "unseen tasks (corner, corner3)": ("by_seen_task", "unseen"),
+}
+KEYS = ("voc", "voc_other_goal", "cross_view_voc", "cf_auroc")
+MODELS = ("ranking", "hold_r", "hold_c", "rank2reward", "discriminator")
+
+
+def cell(models: dict, model: str) -> str:
+    out = []
+    for k in KEYS:
+        v = models.get(model, {}).get(k)
+        out.append("–" if v is None else f"{v:.2f}" + ("✗" if not_above_baseline(models, model, k) else ""))
+    return " / ".join(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("root", type=Path)
+    ap.add_argument("--copy", type=Path, default=None, help="also copy each cell's metrics.json here")
+    a = ap.parse_args()
+    cells = {p.parent.parent.name: json.loads(p.read_text()) for p in sorted(a.root.glob("*/eval/metrics.json"))}
+    if a.copy:
+        for name in cells:
+            (a.copy / name).mkdir(parents=True, exist_ok=True)
+            shutil.copy(a.root / name / "eval" / "metrics.json", a.copy / name / "metrics.json")
+    print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline (pixel, random_encoder) on the same clips.\n")
+    for title, (group, key) in SLICES.items():
+        having = [m for m in cells.values() if key in m.get(group, {})]
+        some = max(having, key=lambda m: sum(k in m[group][key].get("pixel", {}) for k in KEYS), default=None)
+        if some is None:
+            continue
+        n = next(iter(some[group][key].values()))["n_clips"]
+        print(f"**{title}** ({n} clips)\n")
+        print("| cell | " + " | ".join(MODELS) + " |")
+        print("|---" * (len(MODELS) + 1) + "|")
+        for name, m in cells.items():
+            ms = m.get(group, {}).get(key)
+            if ms:
+                print(f"| {name} | " + " | ".join(cell(ms, x) for x in MODELS) + " |")
+        base = some[group][key]
+        for b in BASELINE_NAMES:
+            if b in base:
+                vals = " / ".join("–" if base[b].get(k) is None else f"{base[b][k]:.2f}" for k in KEYS)
+                print(f"| *{b}* | {vals} |" + " |" * (len(MODELS) - 1))
+        print()
+
+
+if __name__ == "__main__":
+    main()
