@@ -1,4 +1,5 @@
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -73,14 +74,18 @@ def test_resume_after_sigkill_matches_uninterrupted_run(tmp_path):
     args = ["shards", "--source", "folder", "--input", str(root), "--size", "16", "--clips-per-shard", "2"]
     assert main(args + ["--output", str(ref)]) == 0
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(VR + args + ["--output", str(out)], env=env, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 60
-    while time.time() < deadline and not (out / "manifest.parquet").exists():
-        time.sleep(0.02)
-    time.sleep(0.15)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    partial = pd.read_parquet(out / "manifest.parquet")
+    for _ in range(3):  # the kill must land mid-run; on a busy machine the first try may come too late or early
+        shutil.rmtree(out, ignore_errors=True)
+        proc = subprocess.Popen(VR + args + ["--output", str(out)], env=env, stderr=subprocess.DEVNULL)
+        deadline = time.time() + 60
+        while time.time() < deadline and not (out / "manifest.parquet").exists():
+            time.sleep(0.01)
+        time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        partial = pd.read_parquet(out / "manifest.parquet")
+        if 0 < len(partial) < 16:
+            break
     assert 0 < len(partial) < 16, "the kill should land mid-run"
     assert main(args + ["--output", str(out)]) == 0
     compare(ref, out)
