@@ -12,15 +12,17 @@ D=${D:-data-transfer}
 R=${R:-bench/results/transfer}
 TASKS=reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
 TIME="--fps 10 --speed-range 0.2,0.5 --pause-prob 0.03"  # slower, varied demonstrators: clips of 2-6 s
-COMMON="--tasks $TASKS --episodes 24 --seed 0 --camera-jitter 10 --poses-per-camera 3 --episodes-per-pose 2 $TIME \
+COMMON="--tasks $TASKS --episodes 24 --seed 0 --camera-jitter 10 --episodes-per-pose 2 $TIME \
   --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers 2"
 mkdir -p "$R"
 render() {  # name, flags
   [ -f "$D/$1/labels/train.json" ] || $VR render-demos $COMMON $2 --output "$D/$1"
   [ -f "$D/$1-shards/manifest.parquet" ] || $VR shards --source ssv2 --input "$D/$1" --output "$D/$1-shards" --size 64 --workers 2
 }
-render two-cameras "--cameras corner,corner3"
-render multiview "--cameras corner,corner3 --views 2 --appearance"
+# K pose groups (each shared by 2 episodes of every task): K=3 gives 3 random view pairs in all, K=12 gives 12.
+render two-cameras "--cameras corner,corner3 --poses-per-camera 3"
+render multiview "--cameras corner,corner3 --views 2 --appearance --poses-per-camera 3"
+render multiview-k12 "--cameras corner,corner3 --views 2 --appearance --poses-per-camera 12"
 if [ ! -f "$D/eval-shards/manifest.parquet" ]; then
   [ -f "$D/eval/labels/test.json" ] || {
     $VR render-demos --tasks $TASKS --episodes 3 --seed 1 --cameras corner,corner2,gripperPOV $TIME --val-fraction 0 \
@@ -38,11 +40,14 @@ cell() {  # name, data, flags...
   $VR eval --run "$R/$name" --shards "$D/eval-shards" --split test --output "$R/$name/eval"
   echo "$name: $(( $(date +%s) - start )) s ($*)" | tee -a "$R/times.txt"
 }
-for data in multiview two-cameras; do
+for data in multiview multiview-k12 two-cameras; do
   cell "lite0-frozen-$data-mv" $data --encoder efficientnet_lite0
-  cell "lite0-frozen-$data-nomv" $data --encoder efficientnet_lite0 --cross-view-prob 0
   cell "conv-$data-mv" $data
+  [ $data = multiview-k12 ] && continue  # the objective axis on the K=3 data only (CPU time)
+  cell "lite0-frozen-$data-nomv" $data --encoder efficientnet_lite0 --cross-view-prob 0
   cell "conv-$data-nomv" $data --cross-view-prob 0
 done
-# Fine-tuning EfficientNet-Lite0 on the CPU costs about 40x a frozen step: one cell, a short budget.
-cell "lite0-finetune-multiview-mv" multiview --encoder efficientnet_lite0 --finetune --steps ${FINETUNE_STEPS:-300}
+# Fine-tuning EfficientNet-Lite0 on the CPU costs about 2 s a step (x20 a frozen one): ranking and hold_r only,
+# 300 steps.
+cell "lite0-finetune-multiview-k12-mv" multiview-k12 --encoder efficientnet_lite0 --finetune --models ranking,hold_r \
+  --steps ${FINETUNE_STEPS:-300} --val-every 100
