@@ -10,7 +10,7 @@ DATA ?= data
 RUN ?= runs/default
 DEMO_TASKS ?= reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
 HOLDOUT_TASKS ?= window-open-v3,faucet-close-v3
-EPISODES ?= 10
+EPISODES ?= 24
 TRAIN_FLAGS ?=
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -29,17 +29,22 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 setup: .venv/.deps-stamp
 
 # --- data: Meta-World expert clips in the SSv2 layout, then 10 fps frame shards ---------------------
+# Slower, varied demonstrators (clips of about 1-6 s at 10 fps), two jittered named cameras and two random views
+# per episode rendered from one simulation, appearance randomised; 12 pose groups, each shared by 2 episodes of
+# every task (pose-matched negatives). corner2 and gripperPOV are never trained on.
+TIME_FLAGS := --fps 10 --speed-range 0.2,0.5 --pause-prob 0.03
 $(DATA)/demos/labels/train.json: | setup
-	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 \
-		--camera-jitter 10 --poses-per-camera 3 --episodes-per-pose 2 --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
+	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 --views 2 \
+		--appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 $(TIME_FLAGS) --size 128 \
+		--val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
 
 # Held-out clips never trained on nor selected on (all in test.json): new episodes from the canonical corner
-# view, unseen cameras (corner2, egocentric gripperPOV) and unseen tasks. No jitter here: a counterfactual
-# goal then differs from the true one by the scene only, never by the viewpoint.
+# view, unseen cameras (corner2, egocentric gripperPOV) and unseen tasks, default appearance. No jitter here: a
+# counterfactual goal then differs from the true one by the scene only, never by the viewpoint.
 $(DATA)/demos-eval/labels/test.json: | setup
-	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes 2 --seed 1 --cameras corner,corner2,gripperPOV \
+	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes 3 --seed 1 --cameras corner,corner2,gripperPOV $(TIME_FLAGS) \
 		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
-	$(VR) render-demos --tasks $(HOLDOUT_TASKS) --episodes 4 --seed 1 --cameras corner,corner3 \
+	$(VR) render-demos --tasks $(HOLDOUT_TASKS) --episodes 4 --seed 1 --cameras corner,corner3 $(TIME_FLAGS) \
 		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
 
 $(DATA)/shards/manifest.parquet: $(DATA)/demos/labels/train.json
