@@ -11,6 +11,7 @@ RUN ?= runs/default
 DEMO_TASKS ?= reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
 HOLDOUT_TASKS ?= window-open-v3,faucet-close-v3
 EPISODES ?= 24
+TRAIN_STEPS ?= 3000
 TRAIN_FLAGS ?=
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -57,7 +58,7 @@ shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet
 
 # --- reward models -------------------------------------------------------------------------------
 $(RUN)/done: $(DATA)/shards/manifest.parquet
-	$(VR) train --shards $(DATA)/shards --output $(RUN) $(TRAIN_FLAGS) --resume
+	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done
