@@ -187,7 +187,7 @@ def summarise(root: Path, budget: int | None = None) -> list[dict]:
         w = csv.DictWriter(f, fieldnames=list(out[0]))
         w.writeheader()
         w.writerows(out)
-    lines = ["| task | reward | seeds | budget | final success IQM [95 % CI] | steps to 50 % | steps to 80 % |",
+    lines = ["| task | reward (agent suite: agent) | seeds | budget | final success IQM [95 % CI] | steps to 50 % | steps to 80 % |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
