@@ -81,3 +81,20 @@ def test_training_a_head_on_cached_features_never_misses(tmp_path, caplog):
     assert "0 frames ran through the frozen trunk during training and validation" in caplog.text
     with pytest.raises(ValueError, match="needs --pretrained-path"):
         EncoderConfig(kind="r3m")
+
+
+def test_repeated_frames_in_one_batch_are_one_row_and_survive_save_and_load(tmp_path):
+    from vidreward.models.feature_cache import FeatureCache
+
+    cache = FeatureCache(3)
+    frames = torch.zeros(4, 2, 2, 3, dtype=torch.uint8)
+    frames[2] = 7  # frames 0, 1, 3 identical (a pause), frame 2 different
+    compute = lambda f: f.float().flatten(1)[:, :3]
+    out = cache.get(frames, compute)
+    assert len(cache) == 2 and cache.table.shape == (2, 3) and cache.computed == 4
+    np.testing.assert_array_equal(out.numpy()[[0, 1, 3]], 0)
+    np.testing.assert_array_equal(out.numpy()[2], 7)
+    cache.save(tmp_path / "c")
+    back = FeatureCache.load(tmp_path / "c", 3, {})
+    np.testing.assert_array_equal(back.get(frames, compute).numpy(), out.numpy())
+    assert back.computed == 0

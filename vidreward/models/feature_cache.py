@@ -57,20 +57,32 @@ class FeatureCache:
     def __init__(self, dim: int, meta: dict | None = None):
         self.dim, self.meta = dim, meta or {}
         self.index: dict[bytes, int] = {}
-        self.table = np.zeros((0, dim), np.float16)
+        self._buf, self._n = np.zeros((0, dim), np.float16), 0  # rows [0, _n) filled; grows by doubling
         self.computed = 0  # frames run through the trunk since construction or load
 
     def __len__(self) -> int:
         return len(self.index)
 
+    @property
+    def table(self) -> np.ndarray:
+        return self._buf[: self._n]
+
     def add(self, digests: list[bytes], feats: np.ndarray) -> None:
-        new = [(d, f) for d, f in zip(digests, feats) if d not in self.index]
+        new: dict[bytes, np.ndarray] = {}
+        for d, f in zip(digests, feats):  # a frame repeated within the batch (a pause) is one row
+            if d not in self.index and d not in new:
+                new[d] = f
         if not new:
             return
-        start = len(self.table)
-        self.table = np.concatenate([self.table, np.stack([f for _, f in new]).astype(np.float16)])
-        for i, (d, _) in enumerate(new):
-            self.index[d] = start + i
+        need = self._n + len(new)
+        if need > len(self._buf):  # amortised growth: filling a cache batch by batch stays linear
+            grown = np.zeros((max(need, 2 * len(self._buf)), self.dim), np.float16)
+            grown[: self._n] = self.table
+            self._buf = grown
+        self._buf[self._n : need] = np.stack(list(new.values()))
+        for i, d in enumerate(new):
+            self.index[d] = self._n + i
+        self._n = need
 
     def get(self, frames: torch.Tensor, compute) -> torch.Tensor:
         digests = frame_digests(frames.cpu().numpy())
@@ -105,7 +117,7 @@ class FeatureCache:
             log.warning("feature cache %s does not match the encoder; recomputing it", folder)
             return cache
         digests, feats = np.load(folder / "digests.npy"), np.load(folder / "features.npy")
-        cache.table = feats.astype(np.float16)
+        cache._buf, cache._n = feats.astype(np.float16), len(feats)
         cache.index = {bytes(d): i for i, d in enumerate(digests)}
         return cache
 
