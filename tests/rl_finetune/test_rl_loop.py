@@ -112,3 +112,29 @@ def test_refuses_existing_output_and_bad_reward(tmp_path, capsys):
     assert "--reward-run folder not found" in capsys.readouterr().err
     assert main(["rl", *COMMON, "--reward", "sparse", "--size", "0", "--output", str(tmp_path / "y")]) == 2
     assert "--size" in capsys.readouterr().err
+
+
+def test_state_runs_with_simulator_rewards_render_only_the_recorded_evaluation(tmp_path):
+    """oracle + state SAC needs no pixels: the replay stores no frames, yet the last evaluation is rendered and
+    recorded; its learned return is the env return (the oracle reward is Meta-World's)."""
+    out = tmp_path / "oracle"
+    assert main(["rl", *COMMON, "--reward", "oracle", "--output", str(out)]) == 0
+    replay = np.load(out / "replay.npz")
+    assert replay["next_frame"].shape[1:] == (0, 0, 3) and len(replay["t"]) == 200
+    ev = rows(out / "eval.csv")
+    assert [r["step"] for r in ev] == ["0", "100", "200"]
+    assert all(float(r["return_learned"]) == pytest.approx(float(r["return_env"]), rel=1e-4) for r in ev)
+    import rerun.dataframe as rdf
+
+    rec = rdf.load_recording(str(out / "episodes.rrd"))
+    frames = rec.view(index="step", contents="/episodes/0/frame").select().read_all()
+    assert frames.num_rows == 50  # a frame per step of the rendered final evaluation
+
+
+def test_no_eval_learned_return_renders_only_the_last_evaluation(tmp_path, expert_shards):
+    out = tmp_path / "gail"
+    assert main(["rl", *COMMON, "--reward", "gail", "--expert-shards", str(expert_shards), "--disc-every", "20",
+                 "--no-eval-learned-return", "--output", str(out)]) == 0  # fmt: skip
+    learned = [float(r["return_learned"]) for r in rows(out / "eval.csv")]
+    assert np.isnan(learned[:2]).all() and np.isfinite(learned[2])
+    assert np.load(out / "replay.npz")["next_frame"].shape[1:] == (32, 32, 3)  # D is trained on training frames

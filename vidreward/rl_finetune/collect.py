@@ -3,6 +3,7 @@
 What happens to each transition (stored in the replay, counted, recorded for evaluation) is the caller's:
 ``Collector.episode`` takes the policy and two hooks, ``during_step`` (runs while the envs simulate and
 render, e.g. gradient updates) and ``after_step`` (gets the transition; returns True to stop early).
+``render=False`` skips rendering where nothing looks at pixels (frames are then ``None``).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ class Transition:
     state: np.ndarray  # (E, S) before the action
     action: np.ndarray  # (E, A)
     next_state: np.ndarray
-    next_frame: np.ndarray  # (E, H, W, 3) uint8 after the action
+    next_frame: np.ndarray | None  # (E, H, W, 3) uint8 after the action; None when not rendered
     base: np.ndarray  # (E,) base reward (RewardFunction.base)
     env_reward: np.ndarray
     success: np.ndarray
@@ -46,6 +47,11 @@ class Collector:
         self.calibrated = False  # HOLD's T is set from the first reset frames
         self.time_reward = self.time_total = 0.0  # seconds in base rewards / in whole steps
 
+    @property
+    def needs_frames(self) -> bool:
+        """Whether training episodes must render: the agent sees pixels or the reward is computed from them."""
+        return self.uses_pixels or self.reward_fn.spec.needs_frames
+
     def obs(self, state: np.ndarray, stack: list[np.ndarray]) -> dict:
         out = {"state": state}
         if self.uses_pixels:
@@ -60,16 +66,20 @@ class Collector:
         after_step: Callable[[Transition], bool] | None = None,
         learned: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
         record: bool = False,
+        render: bool = True,
     ) -> EpisodeResult:
         """One episode in every env. ``learned(base, next_frame)``: the full learned reward, summed into
         ``ret_learned`` (evaluation; training relabels it at sampling time instead)."""
         E = self.env.num_envs
-        state, frame = self.env.reset()
+        if not render and self.uses_pixels:
+            raise ValueError("a pixel agent needs rendered frames")
+        scored = render or not self.reward_fn.spec.needs_frames  # else the base reward is NaN (not computable)
+        state, frame = self.env.reset(render)
         ids = np.arange(self.episodes, self.episodes + E)
         self.episodes += E
         if on_reset is not None:
             on_reset(ids, frame)
-        if not self.calibrated:
+        if not self.calibrated and scored:
             self.reward_fn.calibrate(frame)
             self.calibrated = True
         stack = [frame] * self.frame_stack
@@ -79,12 +89,15 @@ class Collector:
         for t in range(self.horizon):
             t0 = time.perf_counter()
             action = policy(self.obs(state, stack))
-            self.env.step_async(action)
+            self.env.step_async(action, render)
             if during_step is not None:
                 during_step()
             next_state, env_r, succ, next_frame = self.env.step_wait()
             t1 = time.perf_counter()
-            base = self.reward_fn.base(next_frame, env_r, succ, start=frame)  # frame: the reset frames (s_0)
+            if scored:  # frame: the reset frames (s_0)
+                base = self.reward_fn.base(next_frame, env_r, succ, start=frame)
+            else:
+                base = np.full(E, np.nan, np.float32)
             self.time_reward += time.perf_counter() - t1
             res.success |= succ
             res.ret_env += env_r

@@ -6,6 +6,10 @@ shard stage's resize and JPEG round trip, so the frames a policy is rewarded on 
 the online discriminator alike) come out of the same image pipeline as the video the reward was trained on. All
 envs run fixed-horizon episodes in lockstep (Meta-World does not terminate on success during training),
 so an episode boundary is the same step for every env.
+
+Rendering is the main cost of a step (about 50 frames/s per core at 128 px), so ``reset`` and ``step`` take
+``render``: a run whose reward and agent use no pixels (``sparse``, ``oracle``, state SAC) skips it and gets
+``None`` for frames.
 """
 
 from __future__ import annotations
@@ -46,10 +50,11 @@ def _worker(conn, spec: EnvSpec, index: int) -> None:
             if cmd == "reset":
                 obs, _ = env.reset(seed=spec.seed + 1000 * index + episode)
                 episode += 1
-                conn.send((obs.astype(np.float32), render()))
+                conn.send((obs.astype(np.float32), render() if data else None))
             elif cmd == "step":
-                obs, reward, _, _, info = env.step(np.asarray(data, np.float32))
-                conn.send((obs.astype(np.float32), float(reward), bool(info["success"]), render()))
+                action, want_frame = data
+                obs, reward, _, _, info = env.step(np.asarray(action, np.float32))
+                conn.send((obs.astype(np.float32), float(reward), bool(info["success"]), render() if want_frame else None))
             elif cmd == "close":
                 break
     finally:
@@ -58,9 +63,13 @@ def _worker(conn, spec: EnvSpec, index: int) -> None:
         conn.close()
 
 
+def _stack_frames(frames) -> np.ndarray | None:
+    return None if frames[0] is None else np.stack(frames)
+
+
 class VecEnv:
     """``num_envs`` Meta-World envs; ``reset() -> (obs (E, D), frames (E, H, W, 3))`` and
-    ``step(actions) -> (obs, env_reward (E,), success (E,), frames)``."""
+    ``step(actions) -> (obs, env_reward (E,), success (E,), frames)``; frames are ``None`` with ``render=False``."""
 
     def __init__(self, spec: EnvSpec, num_envs: int = 2):
         if num_envs < 1:
@@ -78,23 +87,23 @@ class VecEnv:
         self.action_dim = 4
         self.state_dim = 39
 
-    def reset(self) -> tuple[np.ndarray, np.ndarray]:
+    def reset(self, render: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         for c in self.conns:
-            c.send(("reset", None))
+            c.send(("reset", render))
         obs, frames = zip(*[c.recv() for c in self.conns])
-        return np.stack(obs), np.stack(frames)
+        return np.stack(obs), _stack_frames(frames)
 
-    def step_async(self, actions: np.ndarray) -> None:
+    def step_async(self, actions: np.ndarray, render: bool = True) -> None:
         """Start a step in every env; the learner can update while they simulate and render."""
         for c, a in zip(self.conns, actions):
-            c.send(("step", a))
+            c.send(("step", (a, render)))
 
     def step_wait(self):
         obs, rew, succ, frames = zip(*[c.recv() for c in self.conns])
-        return np.stack(obs), np.asarray(rew, np.float32), np.asarray(succ), np.stack(frames)
+        return np.stack(obs), np.asarray(rew, np.float32), np.asarray(succ), _stack_frames(frames)
 
-    def step(self, actions: np.ndarray):
-        self.step_async(actions)
+    def step(self, actions: np.ndarray, render: bool = True):
+        self.step_async(actions, render)
         return self.step_wait()
 
     def close(self) -> None:

@@ -1,5 +1,9 @@
 """Evaluation: deterministic episodes of the current policy, their success rate and returns (``eval.csv``),
-and the last evaluation's episodes for the Rerun recording and the LeRobot export."""
+and the last evaluation's episodes for the Rerun recording and the LeRobot export.
+
+``render=False`` evaluates without rendering (success and env return only; ``return_learned`` is NaN when the
+reward needs frames): the loop renders every evaluation only with ``--eval-learned-return``, and always the
+final one, whose frames go into the recording."""
 
 from __future__ import annotations
 
@@ -16,15 +20,17 @@ class Evaluator:
         self.collector, self.agent, self.learned, self.n, self.log = collector, agent, learned, episodes, log
         self.last: list[EpisodeResult] = []
 
-    def __call__(self, step: int) -> dict:
+    def __call__(self, step: int, render: bool = True) -> dict:
         rounds = math.ceil(self.n / self.collector.env.num_envs)
         policy = lambda obs: self.agent.act(obs, step, True)
-        results = [self.collector.episode(policy, learned=self.learned, record=True) for _ in range(rounds)]
+        scored = render or not self.collector.reward_fn.spec.needs_frames
+        learned = self.learned if scored else None
+        results = [self.collector.episode(policy, learned=learned, record=True, render=render) for _ in range(rounds)]
         succ = np.concatenate([r.success for r in results])[: self.n]
+        ret_learned = float(np.concatenate([r.ret_learned for r in results]).mean()) if scored else math.nan
         row = {"step": step, "success_rate": float(succ.mean()),
                "return_env": float(np.concatenate([r.ret_env for r in results]).mean()),
-               "return_learned": float(np.concatenate([r.ret_learned for r in results]).mean()),
-               "episodes": len(succ)}  # fmt: skip
+               "return_learned": ret_learned, "episodes": len(succ)}  # fmt: skip
         self.log.write(row)
         self.last = results
         return row

@@ -74,6 +74,7 @@ class RLConfig:
     disc_resolution: int = 32  # the online D sees frames downsampled to this size (relabelling cost)
     eval_every: int = 1500  # env steps between evaluations (at episode boundaries)
     eval_episodes: int = 4
+    eval_learned_return: bool = True  # render every evaluation to score it with the learned reward (else only the last)
     log_every: int = 500
     device: str = "cpu"
     threads: int = 1  # torch threads in the learner (env workers use one each)
@@ -126,10 +127,11 @@ class Workspace:
         else:
             self.agent = DrQv2Agent((3 * cfg.frame_stack, cfg.size, cfg.size), self.env.action_dim, DrQv2Config(),
                                     cfg.device)  # fmt: skip
-        self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
-                                   self.env.action_dim, (cfg.size, cfg.size, 3), cfg.horizon)  # fmt: skip
-        self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives)
         self.collector = Collector(self.env, self.reward_fn, cfg.horizon, cfg.frame_stack, self.agent.uses_pixels)
+        side = cfg.size if self.collector.needs_frames else 0  # sparse/oracle with state SAC store no frames
+        self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
+                                   self.env.action_dim, (side, side, 3), cfg.horizon)  # fmt: skip
+        self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives)
         out.mkdir(parents=True, exist_ok=True)
         self.train_log, eval_log = CSVLog(out / "train.csv", self.resumed), CSVLog(out / "eval.csv", self.resumed)
         self.evaluator = Evaluator(self.collector, self.agent, self.relabeller.online, cfg.eval_episodes, eval_log)
@@ -212,7 +214,14 @@ class Workspace:
     def train_episode(self) -> None:
         self._metrics = {}
         self.collector.episode(self.act, on_reset=self.replay.start_episodes, during_step=self.update_agent,
-                               after_step=self.store)  # fmt: skip
+                               after_step=self.store, render=self.collector.needs_frames)  # fmt: skip
+
+    def evaluate(self) -> dict:
+        """An evaluation; rendered when it is the last (its frames are recorded) or the learned return is asked for
+        with a reward computed from frames."""
+        cfg = self.cfg
+        render = self.step >= cfg.steps or (cfg.eval_learned_return and self.collector.needs_frames)
+        return self.evaluator(self.step, render=render)
 
     def log_train(self) -> None:
         n = self.replay.size
@@ -267,11 +276,11 @@ class Workspace:
                          dynamic_ncols=True)  # fmt: skip
         try:
             if self.step == 0:
-                self.evaluator(self.step)
+                self.evaluate()
             while self.step < cfg.steps:
                 self.train_episode()
                 if self.step >= next_eval or self.step >= cfg.steps:
-                    row = self.evaluator(self.step)
+                    row = self.evaluate()
                     self._bar.set_postfix(success=f"{row['success_rate']:.2f}")
                     next_eval += cfg.eval_every
                     self.save()

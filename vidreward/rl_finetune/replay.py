@@ -51,7 +51,9 @@ class ReplayBuffer:
         self.size = n
         self.reset_frames = {int(i): f for i, f in zip(data["reset_ids"], data["reset_frames"])}
 
-    def start_episodes(self, episode_ids: list[int], frames: np.ndarray) -> None:
+    def start_episodes(self, episode_ids: list[int], frames: np.ndarray | None) -> None:
+        if frames is None:
+            return
         for e, f in zip(episode_ids, frames):
             self.reset_frames[int(e)] = f
 
@@ -59,7 +61,9 @@ class ReplayBuffer:
         if self.size + self.E > self.capacity:
             raise RuntimeError(f"replay buffer full ({self.capacity}); raise --replay-size")
         s = slice(self.size, self.size + self.E)
-        self.state[s], self.action[s], self.next_state[s], self.next_frame[s] = state, action, next_state, next_frame
+        self.state[s], self.action[s], self.next_state[s] = state, action, next_state
+        if next_frame is not None:  # runs that render nothing keep a (capacity, 0, 0, 3) frame store
+            self.next_frame[s] = next_frame
         self.base[s], self.env_reward[s], self.success[s] = base, env_reward, success
         self.t[s], self.episode[s] = t, episode_ids
         self.size += self.E

@@ -47,6 +47,11 @@ class RewardSpec:
     def uses_model(self) -> bool:
         return self.name in MODEL_REWARDS
 
+    @property
+    def needs_frames(self) -> bool:
+        """False for rewards computed from the simulator alone (no rendering needed to collect them)."""
+        return self.name not in ("sparse", "oracle")
+
 
 MIN_HOLD_SCALE = 1e-3  # smallest T accepted: below it the initial frames are already "at the goal"
 
