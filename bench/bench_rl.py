@@ -12,7 +12,7 @@ Suites:
   sparse reward (HOLD's setting), ``rank2reward`` is Eq. 5 with the online discriminator.
 - ``agent``: the agent check: ``vidreward rl --agent sac`` beside stable-baselines3's SAC (``bench/sb3_sac.py``)
   with the dense reward, same env, budget, envs and evaluation.
-- ``summary``: only aggregate what is there.
+- ``summary``: only aggregate what is there (both suites).
 
 Evidence, small and plain, committed (``--commit`` commits each finished run's files)::
 
@@ -92,11 +92,15 @@ def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     """Run (or resume) one run in ``work``; copy its eval.csv into ``evidence`` with run.json."""
     if (work / "checkpoint.pt").exists() and "--resume" not in cmd and "vidreward" in cmd:
         cmd = [*cmd, "--resume"]
-    print(f"[{time.strftime('%H:%M:%S')}] {label}: {' '.join(cmd)}", flush=True)
     t0 = time.time()
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "HF_HUB_OFFLINE": "1"}
-    with (work.parent / f"{work.name}.log").open("a") as log:
-        subprocess.run(cmd, check=True, cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
+    done = read_eval(work / "eval.csv")
+    if (work / "summary.json").exists() and done and done[-1]["step"] >= a.steps:  # run by the other suite
+        print(f"[{time.strftime('%H:%M:%S')}] {label}: finished in {work}, copying its evidence", flush=True)
+    else:
+        print(f"[{time.strftime('%H:%M:%S')}] {label}: {' '.join(cmd)}", flush=True)
+        env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "HF_HUB_OFFLINE": "1"}
+        with (work.parent / f"{work.name}.log").open("a") as log:
+            subprocess.run(cmd, check=True, cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
     evidence.mkdir(parents=True, exist_ok=True)
     rows = read_eval(work / "eval.csv")
     with (evidence / "eval.csv").open("w", newline="") as f:
@@ -139,14 +143,13 @@ def iqm(x: np.ndarray) -> float:
     return float(metrics.aggregate_iqm(np.asarray(x, float).reshape(-1, 1)))
 
 
-def stratified_bootstrap_ci(scores: np.ndarray, reps: int = 2000, seed: int = 0) -> tuple[float, float]:
-    """95 % percentile interval of the IQM of ``scores`` (runs x tasks), runs resampled within each task."""
+def stratified_bootstrap_ci(per_task: list[np.ndarray], reps: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95 % percentile interval of the IQM over all runs of all tasks; ``per_task`` holds each task's run scores,
+    and runs are resampled with replacement within each task (rliable's stratified bootstrap)."""
     rng = np.random.default_rng(seed)
-    n, t = scores.shape
     stats = np.empty(reps)
     for i in range(reps):
-        idx = rng.integers(0, n, (n, t))
-        stats[i] = iqm(np.take_along_axis(scores, idx, 0))
+        stats[i] = iqm(np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task]))
     return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
 
 
@@ -165,23 +168,47 @@ def first_step(steps: list[float], curve: np.ndarray, level: float) -> int | Non
     return int(steps[hit[0]]) if len(hit) else None
 
 
+def success_matrix(runs: list[list[dict]], steps: list[float]) -> np.ndarray:
+    """(runs, steps) success rates at ``steps``."""
+    return np.array([[next(r["success_rate"] for r in rows if r["step"] == s) for s in steps] for rows in runs])
+
+
+def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[float]) -> tuple[dict, tuple]:
+    """The summary row and the IQM curve with its 95 % band of one reward on one task (or on all tasks together:
+    ``per_task`` then holds one (runs, steps) matrix per task)."""
+    curve = np.array([iqm(np.concatenate([m[:, j] for m in per_task])) for j in range(len(steps))])
+    band = np.array([stratified_bootstrap_ci([m[:, j] for m in per_task], reps=500, seed=j) for j in range(len(steps))])
+    lo, hi = stratified_bootstrap_ci([m[:, -1] for m in per_task])
+    n = sum(len(m) for m in per_task)
+    row = {"task": task, "reward": reward, "n_seeds": n if task != "all" else min(len(m) for m in per_task),
+           "budget": int(steps[-1]), "final_success_iqm": round(curve[-1], 3), "ci_lo": round(lo, 3),
+           "ci_hi": round(hi, 3), "steps_to_50": first_step(steps, curve, 0.5), "steps_to_80": first_step(steps, curve, 0.8)}  # fmt: skip
+    return row, (steps, curve, band, n)
+
+
 def summarise(root: Path, budget: int | None = None) -> list[dict]:
     """summary.csv, summary.md and curves.png of every run under ``root``; runs are cut at ``budget`` and
-    only steps every seed of a (task, reward) has reached count."""
+    only steps every seed of a (task, reward) has reached count. A reward run on every task also gets an
+    ``all`` row: the IQM over all its runs of all tasks (rliable's aggregate), at the steps they share."""
     groups = collect(root)
-    out, curves = [], {}
+    out, curves, mats = [], {}, {}
     for (task, reward), runs in sorted(groups.items()):
         steps = sorted(set.intersection(*[{r["step"] for r in rows} for rows in runs]))
         if budget is not None:
             steps = [s for s in steps if s <= budget]
-        scores = np.array([[next(r["success_rate"] for r in rows if r["step"] == s) for s in steps] for rows in runs])
-        curve = np.array([iqm(scores[:, j]) for j in range(len(steps))])
-        band = np.array([stratified_bootstrap_ci(scores[:, j : j + 1], reps=500, seed=j) for j in range(len(steps))])
-        lo, hi = stratified_bootstrap_ci(scores[:, -1:])
-        curves[(task, reward)] = (steps, curve, band, len(runs))
-        out.append({"task": task, "reward": reward, "n_seeds": len(runs), "budget": int(steps[-1]),
-                    "final_success_iqm": round(curve[-1], 3), "ci_lo": round(lo, 3), "ci_hi": round(hi, 3),
-                    "steps_to_50": first_step(steps, curve, 0.5), "steps_to_80": first_step(steps, curve, 0.8)})  # fmt: skip
+        mats[(task, reward)] = (steps, success_matrix(runs, steps))
+        row, curves[(task, reward)] = curve_row(task, reward, [mats[(task, reward)][1]], steps)
+        out.append(row)
+    tasks = sorted({t for t, _ in groups})
+    for reward in sorted({r for _, r in groups}):
+        if len(tasks) < 2 or any((t, reward) not in mats for t in tasks):
+            continue
+        steps = sorted(set.intersection(*[set(mats[(t, reward)][0]) for t in tasks]))
+        if not steps:
+            continue
+        per_task = [mats[(t, reward)][1][:, [mats[(t, reward)][0].index(s) for s in steps]] for t in tasks]
+        row, curves[("all", reward)] = curve_row("all", reward, per_task, steps)
+        out.append(row)
     if not out:
         return out
     with (root / "summary.csv").open("w", newline="") as f:
@@ -192,7 +219,8 @@ def summarise(root: Path, budget: int | None = None) -> list[dict]:
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
-        lines.append(f"| {r['task']} | {r['reward']} | {r['n_seeds']} | {r['budget']} | {r['final_success_iqm']:.2f} "
+        seeds = r["n_seeds"] if r["task"] != "all" else f"{r['n_seeds']} per task"
+        lines.append(f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
                      f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} |")  # fmt: skip
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     plot(curves, root / "curves.png")
@@ -205,13 +233,13 @@ def plot(curves: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tasks = sorted({t for t, _ in curves})
+    tasks = sorted({t for t, _ in curves if t != "all"}) + (["all"] if any(t == "all" for t, _ in curves) else [])
     fig, axes = plt.subplots(1, len(tasks), figsize=(4.4 * len(tasks), 3.5), squeeze=False)
     for (task, reward), (steps, curve, band, n) in sorted(curves.items()):
         ax = axes[0][tasks.index(task)]
         (line,) = ax.plot(steps, curve, label=f"{reward} (n={n})")
         ax.fill_between(steps, band[:, 0], band[:, 1], color=line.get_color(), alpha=0.15)
-        ax.set_title(task)
+        ax.set_title("all tasks (IQM over every run)" if task == "all" else task)
         ax.set_xlabel("env steps")
         ax.set_ylabel("success rate (IQM over seeds)")
         ax.set_ylim(-0.03, 1.03)
@@ -256,7 +284,10 @@ def main() -> None:
             evidence = root / task / name / f"seed{seed}"
             if finished(evidence, a.steps):
                 continue
-            work = WORK / root.name / task / name / f"seed{seed}"
+            # Our SAC with the dense reward is both the agent suite's "vidreward" and the rewards suite's "oracle":
+            # one run (same command) serves both.
+            shared = (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
+            work = WORK / "oracle" / task / f"seed{seed}" if shared else WORK / root.name / task / name / f"seed{seed}"
             work.parent.mkdir(parents=True, exist_ok=True)
             if a.suite == "agent" and name == "sb3":
                 cmd = [sys.executable, str(HERE / "sb3_sac.py"), "--task", task, "--reward", "oracle", "--seed", str(seed),
@@ -268,8 +299,9 @@ def main() -> None:
             summarise(root)
             if a.commit:
                 commit([root / "summary.csv", root / "summary.md", root / "curves.png"], f"bench-rl: {root.name} summary")
-    rows = summarise(root)
-    print((root / "summary.md").read_text() if rows else f"no finished runs under {root}")
+    for r in [DOCS / "rl-agent", DOCS / "rl"] if a.suite == "summary" else [root]:
+        rows = summarise(r)
+        print((r / "summary.md").read_text() if rows else f"no finished runs under {r}")
 
 
 if __name__ == "__main__":
