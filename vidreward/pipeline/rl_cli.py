@@ -28,6 +28,8 @@ def _rl(p):
         p.add_argument("--" + name, type=float, default=d[name].default)
     p.add_argument("--camera", default="corner")
     p.add_argument("--plus-sparse", action="store_true")
+    p.add_argument("--always-render", action="store_true",
+                   help="render every training step even where the reward and agent use no pixels (speed comparisons)")
     p.add_argument("--no-eval-learned-return", dest="eval_learned_return", action="store_false",
                    help="render only the last evaluation (the others report success and env return; faster)")
     p.add_argument("--device", default="cpu")

@@ -75,6 +75,7 @@ class RLConfig:
     eval_every: int = 1500  # env steps between evaluations (at episode boundaries)
     eval_episodes: int = 4
     eval_learned_return: bool = True  # render every evaluation to score it with the learned reward (else only the last)
+    always_render: bool = False  # render training steps even when nothing looks at the frames (speed comparisons)
     log_every: int = 500
     device: str = "cpu"
     threads: int = 1  # torch threads in the learner (env workers use one each)
@@ -128,7 +129,8 @@ class Workspace:
             self.agent = DrQv2Agent((3 * cfg.frame_stack, cfg.size, cfg.size), self.env.action_dim, DrQv2Config(),
                                     cfg.device)  # fmt: skip
         self.collector = Collector(self.env, self.reward_fn, cfg.horizon, cfg.frame_stack, self.agent.uses_pixels)
-        side = cfg.size if self.collector.needs_frames else 0  # sparse/oracle with state SAC store no frames
+        self.render_train = cfg.always_render or self.collector.needs_frames
+        side = cfg.size if self.render_train else 0  # sparse/oracle with state SAC store no frames
         self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
                                    self.env.action_dim, (side, side, 3), cfg.horizon)  # fmt: skip
         self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives)
@@ -214,7 +216,7 @@ class Workspace:
     def train_episode(self) -> None:
         self._metrics = {}
         self.collector.episode(self.act, on_reset=self.replay.start_episodes, during_step=self.update_agent,
-                               after_step=self.store, render=self.collector.needs_frames)  # fmt: skip
+                               after_step=self.store, render=self.render_train)  # fmt: skip
 
     def evaluate(self) -> dict:
         """An evaluation; rendered when it is the last (its frames are recorded) or the learned return is asked for
