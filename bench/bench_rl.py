@@ -92,7 +92,7 @@ def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     """Run (or resume) one run in ``work``; copy its eval.csv into ``evidence`` with run.json."""
     if (work / "checkpoint.pt").exists() and "--resume" not in cmd and "vidreward" in cmd:
         cmd = [*cmd, "--resume"]
-    t0 = time.time()
+    t0, vers = time.time(), versions()  # the code the run starts with
     done = read_eval(work / "eval.csv")
     if (work / "summary.json").exists() and done and done[-1]["step"] >= a.steps:  # run by the other suite
         print(f"[{time.strftime('%H:%M:%S')}] {label}: finished in {work}, copying its evidence", flush=True)
@@ -119,7 +119,7 @@ def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
         sps = json.loads((work / "run.json").read_text()).get("steps_per_s")
     cmd_shown = [c.replace(str(REPO) + "/", "") for c in cmd]
     cmd_shown[0] = ".venv/bin/python" if cmd_shown[0] == sys.executable else cmd_shown[0]
-    meta = {"command": " ".join(cmd_shown), "versions": versions(), "wall_s_this_sitting": round(time.time() - t0, 1),
+    meta = {"command": " ".join(cmd_shown), "versions": vers, "wall_s_this_sitting": round(time.time() - t0, 1),
             "steps_per_s": sps, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}  # fmt: skip
     (evidence / "run.json").write_text(json.dumps(meta, indent=1) + "\n")
     if a.commit:
