@@ -186,6 +186,23 @@ def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[fl
     return row, (steps, curve, band, n)
 
 
+def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tuple[str, str]:
+    """The issue's two tests of a reward against the reference (``sparse``; ``sb3`` in the agent suite) on one task:
+    is its IQM curve above the reference's at every shared evaluation from the midpoint of the budget on, and do
+    the final 95 % intervals not overlap (``above``/``below``/``overlap``)?"""
+    if reward == against or (task, against) not in curves:
+        return "—", "—"
+    (s_a, c_a, _, _), (s_b, c_b, _, _) = curves[(task, reward)], curves[(task, against)]
+    shared = sorted(set(s_a) & set(s_b))
+    if not shared:  # the agent suite: evaluations at different steps (episode boundaries vs exact multiples)
+        return "— (different eval steps)", "—"
+    half = [x for x in shared if x >= shared[-1] / 2]
+    above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)
+    a, b = rows[(task, reward)], rows[(task, against)]
+    apart = "above" if a["ci_lo"] > b["ci_hi"] else "below" if a["ci_hi"] < b["ci_lo"] else "overlap"
+    return ("yes" if above else "no"), apart
+
+
 def summarise(root: Path, budget: int | None = None) -> list[dict]:
     """summary.csv, summary.md and curves.png of every run under ``root``; runs are cut at ``budget`` and
     only steps every seed of a (task, reward) has reached count. A reward run on every task also gets an
@@ -215,13 +232,18 @@ def summarise(root: Path, budget: int | None = None) -> list[dict]:
         w = csv.DictWriter(f, fieldnames=list(out[0]))
         w.writeheader()
         w.writerows(out)
-    lines = ["| task | reward (agent suite: agent) | seeds | budget | final success IQM [95 % CI] | steps to 50 % | steps to 80 % |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    against = "sb3" if root.name == "rl-agent" else "sparse"
+    name = "agent" if root.name == "rl-agent" else "reward"
+    lines = [f"| task | {name} | seeds | budget | final success IQM [95 % CI] | steps to 50 % | steps to 80 % | "
+             f"IQM above {against}'s at every evaluation from the midpoint | final 95 % CIs apart from {against}'s |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    by_key = {(r["task"], r["reward"]): r for r in out}
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
         seeds = r["n_seeds"] if r["task"] != "all" else f"{r['n_seeds']} per task"
+        above, apart = versus(curves, by_key, r["task"], r["reward"], against)
         lines.append(f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
-                     f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} |")  # fmt: skip
+                     f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} |")  # fmt: skip
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     plot(curves, root / "curves.png")
     return out
