@@ -317,7 +317,11 @@ def main() -> None:
                        "--horizon", str(a.horizon), "--output", str(work)]  # fmt: skip
             else:
                 cmd = ours_command(task, "oracle" if a.suite == "agent" else name, seed, a, work)
-            run_one(cmd, work, evidence, f"{root.name} {task} {name} seed {seed}", a)
+            try:
+                run_one(cmd, work, evidence, f"{root.name} {task} {name} seed {seed}", a)
+            except subprocess.CalledProcessError as e:  # e.g. no expert clips of the task: say so, go on
+                print(f"  failed (exit {e.returncode}); its log: {work.parent / (work.name + '.log')}", flush=True)
+                continue
             summarise(root)
             if a.commit:
                 commit([root / "summary.csv", root / "summary.md", root / "curves.png"], f"bench-rl: {root.name} summary")
