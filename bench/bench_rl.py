@@ -164,7 +164,7 @@ def collect(root: Path) -> dict[tuple[str, str], list[list[dict]]]:
 
 
 def first_step(steps: list[float], curve: np.ndarray, level: float) -> int | None:
-    hit = np.flatnonzero(curve >= level)
+    hit = np.flatnonzero(curve >= level - 1e-9)  # (1 + 0.4 + 1) / 3 is 0.7999... in floats
     return int(steps[hit[0]]) if len(hit) else None
 
 
@@ -256,17 +256,22 @@ def plot(curves: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     tasks = sorted({t for t, _ in curves if t != "all"}) + (["all"] if any(t == "all" for t, _ in curves) else [])
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.4 * len(tasks), 3.5), squeeze=False)
+    cols = min(3, len(tasks))
+    rows = -(-len(tasks) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False)
     for (task, reward), (steps, curve, band, n) in sorted(curves.items()):
-        ax = axes[0][tasks.index(task)]
+        ax = axes.flat[tasks.index(task)]
         (line,) = ax.plot(steps, curve, label=f"{reward} (n={n})")
         ax.fill_between(steps, band[:, 0], band[:, 1], color=line.get_color(), alpha=0.15)
         ax.set_title("all tasks (IQM over every run)" if task == "all" else task)
         ax.set_xlabel("env steps")
         ax.set_ylabel("success rate (IQM over seeds)")
         ax.set_ylim(-0.03, 1.03)
-    for ax in axes[0]:
-        ax.legend(fontsize=7)
+    for i, ax in enumerate(axes.flat):
+        if i < len(tasks):
+            ax.legend(fontsize=7)
+        else:
+            ax.set_axis_off()
     fig.suptitle("SAC success rate, IQM over seeds with 95 % stratified bootstrap bands", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
