@@ -95,8 +95,9 @@ bench: setup $(RUN)/done
 	$(PY) bench/bench_eval.py
 
 # The RL benchmark (long: hours on 2 cores; resumable, run it in the background, results under docs/results/rl).
-# First the agent check (our SAC beside stable-baselines3's, dense reward), then the rewards.
-BENCH_RL_TASKS ?= drawer-close-v3,button-press-topdown-v3,door-close-v3
+# First the agent check (our SAC beside stable-baselines3's, dense reward), then the rewards. Tasks need expert
+# clips in the data (goal image, D's positives); faucet-close is one the reward models were never trained on.
+BENCH_RL_TASKS ?= drawer-close-v3,button-press-topdown-v3,faucet-close-v3
 BENCH_RL_STEPS ?= 30000
 bench-rl: setup $(RUN)/done $(DATA)/shards-eval/manifest.parquet
 	$(PY) bench/bench_rl.py agent --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2

@@ -3,7 +3,7 @@
 Long and resumable: every run writes its evaluations as it goes, a finished run is skipped, an interrupted one
 continues from its checkpoint; run it in the background over several sittings (``make bench-rl``)::
 
-    nohup .venv/bin/python bench/bench_rl.py rewards --tasks drawer-close-v3,button-press-topdown-v3,door-close-v3 \
+    nohup .venv/bin/python bench/bench_rl.py rewards --tasks drawer-close-v3,button-press-topdown-v3,faucet-close-v3 \
         --rewards sparse,hold_r,hold_c,rank2reward,gail,oracle --seeds 0,1,2 --steps 30000 --commit &
 
 Suites:
@@ -281,7 +281,7 @@ def plot(curves: dict, path: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("suite", choices=["rewards", "agent", "summary"])
-    ap.add_argument("--tasks", default="drawer-close-v3,button-press-topdown-v3,door-close-v3")
+    ap.add_argument("--tasks", default="drawer-close-v3,button-press-topdown-v3,faucet-close-v3")
     ap.add_argument("--rewards", default="sparse,hold_r,hold_c,rank2reward,gail,oracle")
     ap.add_argument("--agents", default="vidreward,sb3", help="agent suite: which SACs")
     ap.add_argument("--seeds", default="0,1,2")
