@@ -77,10 +77,11 @@ def finished(evidence: Path, steps: int) -> bool:
 
 
 def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
+    """``vidreward rl`` for one run; evaluations only count successes, so only the last one is rendered."""
     cmd = [sys.executable, "-m", "vidreward", "rl", "--task", task, "--reward", reward, "--seed", str(seed),
            "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
            "--horizon", str(a.horizon), "--utd", str(a.utd), "--log-every", str(a.eval_every), "--output", str(work),
-           "--no-eval-learned-return"]  # fmt: skip  (evaluations count successes: only the last one is rendered)
+           "--no-eval-learned-return"]  # fmt: skip
     if reward not in ("sparse", "oracle"):
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
     if reward in ("hold_r", "hold_c"):

@@ -69,7 +69,8 @@ class Collector:
         render: bool = True,
     ) -> EpisodeResult:
         """One episode in every env. ``learned(base, next_frame)``: the full learned reward, summed into
-        ``ret_learned`` (evaluation; training relabels it at sampling time instead)."""
+        ``ret_learned`` (evaluation; training relabels it at sampling time instead); NaN when ``render=False`` and the
+        reward is computed from frames."""
         E = self.env.num_envs
         if not render and self.uses_pixels:
             raise ValueError("a pixel agent needs rendered frames")
@@ -102,7 +103,7 @@ class Collector:
             res.success |= succ
             res.ret_env += env_r
             if learned is not None:
-                r = learned(base, next_frame)
+                r = learned(base, next_frame) if scored else base  # NaN where the reward needs the unrendered frames
                 res.ret_learned += r
                 if record:
                     for k, v in (("states", next_state), ("frames", next_frame), ("actions", action),

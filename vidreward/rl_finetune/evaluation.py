@@ -23,14 +23,13 @@ class Evaluator:
     def __call__(self, step: int, render: bool = True) -> dict:
         rounds = math.ceil(self.n / self.collector.env.num_envs)
         policy = lambda obs: self.agent.act(obs, step, True)
-        scored = render or not self.collector.reward_fn.spec.needs_frames
-        learned = self.learned if scored else None
-        results = [self.collector.episode(policy, learned=learned, record=True, render=render) for _ in range(rounds)]
+        results = [self.collector.episode(policy, learned=self.learned, record=True, render=render)
+                   for _ in range(rounds)]  # fmt: skip
         succ = np.concatenate([r.success for r in results])[: self.n]
-        ret_learned = float(np.concatenate([r.ret_learned for r in results]).mean()) if scored else math.nan
         row = {"step": step, "success_rate": float(succ.mean()),
                "return_env": float(np.concatenate([r.ret_env for r in results]).mean()),
-               "return_learned": ret_learned, "episodes": len(succ)}  # fmt: skip
+               "return_learned": float(np.concatenate([r.ret_learned for r in results]).mean()),
+               "episodes": len(succ)}  # fmt: skip
         self.log.write(row)
         self.last = results
         return row
