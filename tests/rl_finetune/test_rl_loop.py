@@ -141,3 +141,11 @@ def test_no_eval_learned_return_renders_only_the_last_evaluation(tmp_path, exper
     learned = [float(r["return_learned"]) for r in rows(out / "eval.csv")]
     assert np.isnan(learned[:2]).all() and np.isfinite(learned[2])
     assert np.load(out / "replay.npz")["next_frame"].shape[1:] == (32, 32, 3)  # D is trained on training frames
+
+
+def test_pixel_agent_evaluations_render_with_no_eval_learned_return(tmp_path):
+    """DrQ-v2 acts on pixels, so its evaluations render even when the learned return is not asked for."""
+    out = tmp_path / "drq"
+    assert main(["rl", *COMMON, "--steps", "100", "--reward", "sparse", "--agent", "drqv2", "--no-eval-learned-return",
+                 "--output", str(out)]) == 0  # fmt: skip
+    assert [r["step"] for r in rows(out / "eval.csv")] == ["0", "100"]

@@ -219,10 +219,10 @@ class Workspace:
                                after_step=self.store, render=self.render_train)  # fmt: skip
 
     def evaluate(self) -> dict:
-        """An evaluation; rendered when it is the last (its frames are recorded) or the learned return is asked for
-        with a reward computed from frames."""
-        cfg = self.cfg
-        render = self.step >= cfg.steps or (cfg.eval_learned_return and self.collector.needs_frames)
+        """An evaluation; rendered when it is the last (its frames are recorded), when the agent acts on pixels, or
+        when the learned return is asked for with a reward computed from frames."""
+        cfg, c = self.cfg, self.collector
+        render = self.step >= cfg.steps or c.uses_pixels or (cfg.eval_learned_return and c.needs_frames)
         return self.evaluator(self.step, render=render)
 
     def log_train(self) -> None:
