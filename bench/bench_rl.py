@@ -8,7 +8,7 @@ continues from its checkpoint; run it in the background over several sittings (`
 
 Suites:
 
-- ``rewards``: ``vidreward rl`` (SAC from state) per task x reward x seed; ``hold_r`` and ``hold_c`` add the
+- ``rewards``: ``vidreward rl`` (SAC from state) per task x reward x seed; ``hold_r``, ``hold_c`` and ``pixel`` add the
   sparse reward (HOLD's setting), ``rank2reward`` is Eq. 5 with the online discriminator.
 - ``agent``: the agent check: ``vidreward rl --agent sac`` beside stable-baselines3's SAC (``bench/sb3_sac.py``)
   with the dense reward, same env, budget, envs and evaluation.
@@ -84,7 +84,7 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
            "--no-eval-learned-return"]  # fmt: skip
     if reward not in ("sparse", "oracle"):
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
-    if reward in ("hold_r", "hold_c"):
+    if reward in ("hold_r", "hold_c", "pixel"):
         cmd.append("--plus-sparse")
     return cmd
 

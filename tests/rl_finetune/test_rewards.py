@@ -35,6 +35,17 @@ def test_hold_calibration_and_plus_sparse():
     assert fn.base(frames_of([50, 110]), np.zeros(2), np.zeros(2, bool)).mean() == pytest.approx(-1 / 3)
 
 
+def test_pixel_reward_is_calibrated_like_hold_and_takes_plus_sparse():
+    from vidreward.eval.baselines import PixelDistance
+
+    goal = np.full((16, 16, 3), 255, np.uint8)
+    fn = RewardFunction(RewardSpec("pixel", plus_sparse=True), goal=goal, pixel=PixelDistance(16))
+    fn.calibrate(frames_of([0, 0]))  # RMS distance 2 from the goal on the models' [-1, 1] input -> T = 6
+    assert fn.scale == pytest.approx(6.0, rel=1e-3)
+    r = fn.base(frames_of([0, 255]), np.zeros(2), np.array([False, True]))
+    assert r[0] == pytest.approx(-1 / 3, rel=1e-3) and r[1] == pytest.approx(1.0, abs=1e-4)  # at the goal: 0 + 1
+
+
 def test_discriminator_reward_forms():
     logit = np.array([-2.0, 0.0, 3.0])
     d = 1 / (1 + np.exp(-logit))

@@ -9,7 +9,8 @@ from vidreward.models.encoder import ConvEncoder, EncoderConfig, Preprocess
 
 
 class PixelDistance:
-    """``-||s - g||`` on frames resized to ``resolution`` and scaled to [0, 1], per pixel (RMS)."""
+    """``-||s - g||`` on frames resized to ``resolution`` and normalised as the conv encoder's input ([-1, 1]),
+    per pixel (RMS)."""
 
     name = "pixel"
     needs_goal = True

@@ -13,28 +13,46 @@ def _rl(p):
     from vidreward.rl_finetune.rewards import REWARDS
 
     d = RLConfig.__dataclass_fields__
-    p.add_argument("--task", required=True)
-    p.add_argument("--reward", required=True, choices=REWARDS)
-    p.add_argument("--reward-run", type=Path, default=Path("runs/default"))
+    p.add_argument("--task", required=True, help="Meta-World v3 task, e.g. drawer-open-v3")
+    p.add_argument("--reward", required=True, choices=REWARDS,
+                   help="sparse/oracle: the env's success / dense reward; ranking, rank2reward (Eq. 5 with an online "
+                        "expert-vs-policy D), hold_r, hold_c: a trained model; gail/airl/vice: an online D alone; pixel: "
+                        "negative pixel distance to the goal")  # fmt: skip
+    p.add_argument("--reward-run", type=Path, default=Path("runs/default"), help="a `vidreward train` run folder")
     p.add_argument("--expert-shards", type=lambda s: [Path(x) for x in _csv(s)],
-                   default=[Path("data/shards"), Path("data/shards-eval")], help="comma-separated shard dirs")  # fmt: skip
-    p.add_argument("--goal-image", type=Path, default=None)
-    p.add_argument("--agent", default="sac", choices=["sac", "drqv2"])
-    p.add_argument("--output", type=Path, required=True)
+                   default=[Path("data/shards"), Path("data/shards-eval")],
+                   help="comma-separated shard dirs holding expert clips of the task (goal frames, D's positives)")  # fmt: skip
+    p.add_argument("--goal-image", type=Path, default=None, help="an image file: the goal instead of the experts'")
+    p.add_argument("--agent", default="sac", choices=["sac", "drqv2"], help="sac: from state; drqv2: from pixels")
+    p.add_argument("--output", type=Path, required=True, help="run folder (eval.csv, train.csv, checkpoint.pt, ...)")
+    helps = {
+        "steps": "env steps in total, over all envs", "num_envs": "parallel env processes",
+        "horizon": "steps per episode", "size": "frame size the agent and rewards see",
+        "render_size": "rendered at this size, then resized and JPEG'd like the shards",
+        "batch_size": "SAC batch", "seed_steps": "uniform random actions before learning starts",
+        "n_step": "n-step returns (drqv2: 3 unless given)", "disc_every": "env steps between online D updates",
+        "disc_resolution": "the online D sees frames downsampled to this size",
+        "eval_every": "env steps between evaluations", "eval_episodes": "deterministic episodes per evaluation",
+        "log_every": "env steps between train.csv rows", "threads": "torch threads in the learner",
+        "utd": "gradient updates per env step", "alpha": "Rank2Reward Eq. 5 weight of the D term",
+    }  # fmt: skip
     for name in ("steps", "seed", "num_envs", "horizon", "size", "render_size", "batch_size", "seed_steps", "n_step",
                  "disc_every", "disc_resolution", "eval_every", "eval_episodes", "log_every", "threads"):  # fmt: skip
-        p.add_argument("--" + name.replace("_", "-"), type=int, default=d[name].default)
+        p.add_argument("--" + name.replace("_", "-"), type=int, default=d[name].default,
+                       help=f"{helps.get(name, '')} (default {d[name].default})".lstrip())  # fmt: skip
     for name in ("utd", "gamma", "alpha"):
-        p.add_argument("--" + name, type=float, default=d[name].default)
-    p.add_argument("--camera", default="corner")
-    p.add_argument("--plus-sparse", action="store_true")
+        p.add_argument("--" + name, type=float, default=d[name].default,
+                       help=f"{helps.get(name, '')} (default {d[name].default})".lstrip())  # fmt: skip
+    p.add_argument("--camera", default="corner", help="the camera the agent and reward see")
+    p.add_argument("--plus-sparse", action="store_true", help="add the sparse success reward (HOLD's setting)")
     p.add_argument("--always-render", action="store_true",
                    help="render every training step even where the reward and agent use no pixels (speed comparisons)")
     p.add_argument("--no-eval-learned-return", dest="eval_learned_return", action="store_false",
                    help="render only the last evaluation (the others report success and env return; faster)")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--export-lerobot", type=Path, default=None)
-    p.add_argument("--resume", action="store_true")
+    p.add_argument("--device", default="cpu", help="cpu or cuda[:k] (learner and reward models)")
+    p.add_argument("--export-lerobot", type=Path, default=None,
+                   help="write the last evaluation's episodes as a LeRobot dataset here (a new folder)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --output from its checkpoint")
 
     def run(a):
         from vidreward.rl_finetune.loop import run_rl

@@ -9,8 +9,9 @@ current online ``D`` when a batch is sampled (``relabel``), because ``D`` keeps 
 - ``rank2reward``: Rank2Reward Eq. 5, ``log p_RF(s') + alpha * (log D(s') - log(1 - D(s')))``.
 - ``hold_r``, ``hold_c``: HOLD Eq. 4, ``-max(0, d(s', g) - d(g, g)) / T``, ``T`` calibrated so initial
   frames score about -1/3; ``plus_sparse`` adds the sparse reward (the HOLD paper's setting).
+- ``pixel``: the baseline distance in the same form, ``-||s' - g|| / T`` (RMS over pixels), ``T`` calibrated alike.
 - ``gail``: ``-log(1 - D(s'))``; ``airl``: ``log D - log(1 - D)``; ``vice``: ``log D(s')`` with ``D``
-  trained on expert goal frames only; ``pixel``: ``-||s' - g||``.
+  trained on expert goal frames only.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ DISC_FORMS = {
     "vice": lambda logit: -np.logaddexp(0.0, -logit),  # log sigmoid(x)
 }
 MODEL_REWARDS = {"ranking": "ranking", "rank2reward": "ranking", "hold_r": "hold_r", "hold_c": "hold_c"}
+DISTANCE_REWARDS = ("hold_r", "hold_c", "pixel")  # HOLD Eq. 4's form: T calibrated on the initial frames
 REWARDS = ("sparse", "oracle", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice", "pixel")
 
 
@@ -69,8 +71,8 @@ class RewardFunction:
         """HOLD: choose ``T`` so the mean reward of initial frames is -1/3. Refuses a degenerate scale (initial
         frames already scored as the goal, e.g. a model whose distances are clamped to 0): dividing by a tiny
         ``T`` would blow every reward up by orders of magnitude."""
-        if self.spec.name in ("hold_r", "hold_c"):
-            raw = self.model.reward(initial_frames, self.goal)
+        if self.spec.name in DISTANCE_REWARDS:
+            raw = self._raw(initial_frames)
             scale = float(-3.0 * raw.mean())
             if not np.isfinite(scale) or scale < MIN_HOLD_SCALE:
                 raise ValueError(
@@ -89,16 +91,20 @@ class RewardFunction:
             return success.astype(np.float32)
         if name == "oracle":
             return env_reward.astype(np.float32)
-        if name == "pixel":
-            return self.pixel.reward(frames, self.goal)
-        if name in MODEL_REWARDS:
-            goal = self.goal if getattr(self.model, "needs_goal", True) else None
-            # Frozen rewards use ``start`` where their model is anchored on it (ranking) and ignore it otherwise.
-            r = (self.model.reward(frames, goal) if start is None else self.model.reward(frames, goal, start)) / self.scale
+        if name in MODEL_REWARDS or name == "pixel":
+            r = self._raw(frames, start) / self.scale
             if self.spec.plus_sparse:
                 r = r + success.astype(np.float32)
             return r.astype(np.float32)
         return np.zeros(len(frames), np.float32)  # gail / airl / vice: all in the D term
+
+    def _raw(self, frames: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+        """The frozen reward's own score, before HOLD's ``T`` and the sparse term."""
+        if self.spec.name == "pixel":
+            return self.pixel.reward(frames, self.goal)
+        goal = self.goal if getattr(self.model, "needs_goal", True) else None
+        # Frozen rewards use ``start`` where their model is anchored on it (ranking) and ignore it otherwise.
+        return self.model.reward(frames, goal) if start is None else self.model.reward(frames, goal, start)
 
     def total(self, base: np.ndarray, disc_logit: np.ndarray | None) -> np.ndarray:
         if not self.spec.uses_disc:
