@@ -4,7 +4,7 @@ Long and resumable: every run writes its evaluations as it goes, a finished run 
 continues from its checkpoint; run it in the background over several sittings (``make bench-rl``)::
 
     nohup .venv/bin/python bench/bench_rl.py rewards --tasks drawer-close-v3,button-press-topdown-v3,faucet-close-v3 \
-        --rewards sparse,hold_r,hold_c,rank2reward,gail,oracle --seeds 0,1,2 --steps 30000 --commit &
+        --rewards sparse,pixel,hold_r,hold_c,rank2reward,gail,oracle --seeds 0,1,2 --steps 30000 --commit &
 
 Suites:
 
@@ -45,6 +45,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 DOCS = REPO / "docs" / "results"
 WORK = HERE / "results" / "rl-work"
+BENCH_TASKS = "drawer-close-v3,button-press-topdown-v3,faucet-close-v3"
 
 
 def versions() -> dict:
@@ -206,10 +207,11 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
     return ("yes" if above else "no"), apart
 
 
-def summarise(root: Path, budget: int | None = None) -> list[dict]:
+def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | None = None) -> list[dict]:
     """summary.csv, summary.md and curves.png of every run under ``root``; runs are cut at ``budget`` and
-    only steps every seed of a (task, reward) has reached count. A reward run on every task also gets an
-    ``all`` row: the IQM over all its runs of all tasks (rliable's aggregate), at the steps they share."""
+    only steps every seed of a (task, reward) has reached count. A reward run on every one of ``bench_tasks``
+    (default: every task there) also gets an ``all`` row: the IQM over all its runs of those tasks (rliable's
+    aggregate), at the steps they share; calibration-only tasks then stay out of it."""
     groups = collect(root)
     out, curves, mats = [], {}, {}
     for (task, reward), runs in sorted(groups.items()):
@@ -219,7 +221,7 @@ def summarise(root: Path, budget: int | None = None) -> list[dict]:
         mats[(task, reward)] = (steps, success_matrix(runs, steps))
         row, curves[(task, reward)] = curve_row(task, reward, [mats[(task, reward)][1]], steps)
         out.append(row)
-    tasks = sorted({t for t, _ in groups})
+    tasks = sorted(bench_tasks or {t for t, _ in groups})
     for reward in sorted({r for _, r in groups}):
         if len(tasks) < 2 or any((t, reward) not in mats for t in tasks):
             continue
@@ -243,7 +245,7 @@ def summarise(root: Path, budget: int | None = None) -> list[dict]:
     by_key = {(r["task"], r["reward"]): r for r in out}
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
-        seeds = r["n_seeds"] if r["task"] != "all" else f"{r['n_seeds']} per task"
+        seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {curves[('all', r['reward'])][3]} runs"
         above, apart = versus(curves, by_key, r["task"], r["reward"], against)
         lines.append(f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
                      f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} |")  # fmt: skip
@@ -284,8 +286,10 @@ def plot(curves: dict, path: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("suite", choices=["rewards", "agent", "summary"])
-    ap.add_argument("--tasks", default="drawer-close-v3,button-press-topdown-v3,faucet-close-v3")
-    ap.add_argument("--rewards", default="sparse,hold_r,hold_c,rank2reward,gail,oracle")
+    ap.add_argument("--tasks", default=BENCH_TASKS)
+    ap.add_argument("--all-tasks", default=BENCH_TASKS,
+                    help="the tasks the `all` rows aggregate (calibration-only tasks stay out)")  # fmt: skip
+    ap.add_argument("--rewards", default="sparse,pixel,hold_r,hold_c,rank2reward,gail,oracle")
     ap.add_argument("--agents", default="vidreward,sb3", help="agent suite: which SACs")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--steps", type=int, default=30000)
@@ -330,11 +334,11 @@ def main() -> None:
             except subprocess.CalledProcessError as e:  # e.g. no expert clips of the task: say so, go on
                 print(f"  failed (exit {e.returncode}); its log: {work.parent / (work.name + '.log')}", flush=True)
                 continue
-            summarise(root)
+            summarise(root, bench_tasks=a.all_tasks.split(","))
             if a.commit:
                 commit([root / "summary.csv", root / "summary.md", root / "curves.png"], f"bench-rl: {root.name} summary")
     for r in [DOCS / "rl-agent", DOCS / "rl"] if a.suite == "summary" else [root]:
-        rows = summarise(r)
+        rows = summarise(r, bench_tasks=a.all_tasks.split(","))
         print((r / "summary.md").read_text() if rows else f"no finished runs under {r}")
 
 

@@ -1,0 +1,73 @@
+"""bench/bench_rl.py's aggregation: the summary table is recomputed from the runs' own eval.csv files."""
+
+import csv
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def bench_rl():
+    spec = importlib.util.spec_from_file_location("bench_rl", REPO / "bench" / "bench_rl.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+STEPS = [0, 2500, 5000, 7500, 10000]
+
+
+def write_run(root: Path, task: str, reward: str, seed: int, success: list[float]) -> None:
+    d = root / task / reward / f"seed{seed}"
+    d.mkdir(parents=True)
+    with (d / "eval.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "success_rate", "return_env", "episodes"])
+        for s, v in zip(STEPS, success):
+            w.writerow([s, v, 10 * v, 10])
+    (d / "run.json").write_text("{}")
+
+
+def test_summary_rows_intervals_and_versus(tmp_path, bench_rl):
+    for seed in range(3):
+        write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0.1 * seed, 0.2])
+        write_run(tmp_path, "a-v3", "hold_r", seed, [0, 0.5, 0.8, 0.9, 1.0])
+        write_run(tmp_path, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])
+        write_run(tmp_path, "b-v3", "hold_r", seed, [0, 0, 0.6, 0.6, 0.6 + 0.1 * seed])
+    write_run(tmp_path, "calib-v3", "sparse", 0, [0, 0, 0, 0, 1.0])  # a calibration-only task
+    rows = {(r["task"], r["reward"]): r for r in bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])}
+    hr = rows[("a-v3", "hold_r")]
+    assert hr["n_seeds"] == 3 and hr["budget"] == 10000 and hr["final_success_iqm"] == pytest.approx(1.0)
+    assert (hr["steps_to_50"], hr["steps_to_80"]) == (2500, 5000)
+    assert rows[("a-v3", "sparse")]["steps_to_50"] is None
+    # "all" pools every run of the benchmark tasks (not the calibration task): IQM of the six final values.
+    final = np.array([1.0, 1.0, 1.0, 0.6, 0.7, 0.8])
+    assert rows[("all", "hold_r")]["final_success_iqm"] == pytest.approx(bench_rl.iqm(final), abs=1e-3)
+    lo, hi = rows[("all", "hold_r")]["ci_lo"], rows[("all", "hold_r")]["ci_hi"]
+    assert lo <= bench_rl.iqm(final) <= hi and hi <= 1.0
+    assert rows[("all", "sparse")]["final_success_iqm"] == pytest.approx(bench_rl.iqm([0.2] * 3 + [0] * 3), abs=1e-3)
+    # Each run's final value counts: the table on disk is the one returned.
+    with (tmp_path / "summary.csv").open() as f:
+        assert {(r["task"], r["reward"]) for r in csv.DictReader(f)} == set(rows)
+    table = (tmp_path / "summary.md").read_text()
+    line = next(x for x in table.splitlines() if x.startswith("| a-v3 | hold_r |"))
+    assert line.rstrip(" |").endswith("| yes | above")  # above sparse from the midpoint; intervals apart
+    line = next(x for x in table.splitlines() if x.startswith("| calib-v3 | sparse |"))
+    assert "— (1 seed)" not in line and line.endswith("| — | — |")
+    assert (tmp_path / "curves.png").stat().st_size > 10_000
+
+
+def test_first_step_tolerates_float_means(bench_rl):
+    curve = np.array([0.0, (1 + 0.4 + 1) / 3, 1.0])
+    assert bench_rl.first_step([0, 10, 20], curve, 0.8) == 10
+    assert bench_rl.first_step([0, 10, 20], np.zeros(3), 0.5) is None
+
+
+def test_stratified_bootstrap_resamples_within_task(bench_rl):
+    # One run per task: every resample is the same set, so the interval collapses to the point estimate.
+    lo, hi = bench_rl.stratified_bootstrap_ci([np.array([0.2]), np.array([0.9])], reps=50)
+    assert lo == pytest.approx(hi) == pytest.approx(bench_rl.iqm([0.2, 0.9]))
