@@ -1,6 +1,7 @@
 """Issue 10's transfer table, from the cells ``bench/transfer_table.sh`` trained and evaluated (never typed by hand).
 
     .venv/bin/python bench/transfer_table.py bench/results/transfer [--copy docs/results/transfer]
+    .venv/bin/python bench/transfer_table.py docs/results/transfer      # the committed cells
 
 One table per slice of the held-out clips (new episodes of trained tasks from ``corner``; unseen camera
 ``corner2``; egocentric ``gripperPOV``; unseen tasks), a row per cell (encoder, training data, objective), a
@@ -40,11 +41,14 @@ def main() -> None:
     ap.add_argument("root", type=Path)
     ap.add_argument("--copy", type=Path, default=None, help="also copy each cell's metrics.json here")
     a = ap.parse_args()
-    cells = {p.parent.parent.name: json.loads(p.read_text()) for p in sorted(a.root.glob("*/eval/metrics.json"))}
+    # A run folder's eval/metrics.json, or a copied cell's metrics.json (docs/results/transfer/<cell>/).
+    found = {p.parent.parent.name: p for p in sorted(a.root.glob("*/eval/metrics.json"))}
+    found.update({p.parent.name: p for p in sorted(a.root.glob("*/metrics.json")) if p.parent.name not in found})
+    cells = {name: json.loads(p.read_text()) for name, p in sorted(found.items())}
     if a.copy:
-        for name in cells:
+        for name, p in found.items():
             (a.copy / name).mkdir(parents=True, exist_ok=True)
-            shutil.copy(a.root / name / "eval" / "metrics.json", a.copy / name / "metrics.json")
+            shutil.copy(p, a.copy / name / "metrics.json")
     print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline (pixel, random_encoder) on the same clips.\n")
     for title, (group, key) in SLICES.items():
         having = [m for m in cells.values() if key in m.get(group, {})]
