@@ -243,12 +243,16 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
              f"IQM above {against}'s at every evaluation from the midpoint | final 95 % CIs apart from {against}'s |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     by_key = {(r["task"], r["reward"]): r for r in out}
+    header, rest = lines[:], []
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
         seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {curves[('all', r['reward'])][3]} runs"
         above, apart = versus(curves, by_key, r["task"], r["reward"], against)
-        lines.append(f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
-                     f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} |")  # fmt: skip
+        line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
+                f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} |")  # fmt: skip
+        (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
+    if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
+        lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     plot(curves, root / "curves.png")
     return out

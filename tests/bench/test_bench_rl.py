@@ -56,7 +56,9 @@ def test_summary_rows_intervals_and_versus(tmp_path, bench_rl):
     table = (tmp_path / "summary.md").read_text()
     line = next(x for x in table.splitlines() if x.startswith("| a-v3 | hold_r |"))
     assert line.rstrip(" |").endswith("| yes | above")  # above sparse from the midpoint; intervals apart
-    line = next(x for x in table.splitlines() if x.startswith("| calib-v3 | sparse |"))
+    main, other = table.split("Other tasks (calibration")
+    assert "| all | hold_r |" in main and "calib-v3" not in main  # calibration runs in a table of their own
+    line = next(x for x in other.splitlines() if x.startswith("| calib-v3 | sparse |"))
     assert "— (1 seed)" not in line and line.endswith("| — | — |")
     assert (tmp_path / "curves.png").stat().st_size > 10_000
 
