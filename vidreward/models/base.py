@@ -16,7 +16,7 @@ frames for ``goal[g]``: part of them from the same label/task (hard counterfactu
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import torch
 from torch import nn
@@ -37,7 +37,9 @@ class ModelConfig:
     anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(replace(self, encoder=replace(self.encoder, weights=None)))
+        d["encoder"].pop("weights")
+        return d
 
     @staticmethod
     def from_dict(d: dict) -> ModelConfig:

@@ -15,6 +15,7 @@ import torch
 import yaml
 
 from vidreward.models.base import ModelConfig, RewardModel
+from vidreward.models.encoder import EncoderConfig
 
 
 def _as_tensor(x, device) -> torch.Tensor:
@@ -121,8 +122,14 @@ def load_checkpoint(path: Path, device: str = "cpu") -> tuple[RewardModel, dict]
     from vidreward.models import build_model
 
     ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    cfg = ModelConfig.from_dict(ckpt["model_config"])
-    cfg.encoder.pretrained_path = None  # weights come from the checkpoint itself
+    d = dict(ckpt["model_config"])
+    enc = dict(d.pop("encoder", {}))
+    # Weights come from the checkpoint itself; a pretrained trunk is rebuilt from its own weights there (its
+    # architecture is read from them, as from the file at training time), so the file need not exist any more.
+    if enc.pop("pretrained_path", None) is not None and enc.get("kind") not in ("conv", "efficientnet_lite0"):
+        trunk = {k: v for k, v in ckpt["model"].items() if k.startswith("encoder.net.")}
+        enc["weights"] = {k.removeprefix("encoder.net."): v for k, v in trunk.items()}
+    cfg = ModelConfig(encoder=EncoderConfig(**enc), **d)
     model = build_model(ckpt["model_name"], cfg)
     model.load_state_dict(ckpt["model"])
     return model, ckpt

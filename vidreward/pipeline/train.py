@@ -58,8 +58,8 @@ class TrainConfig:
     val_clips: int = 64  # validation clips scored per validation
     num_workers: int = 1  # DataLoader worker processes
     resolution: int = 64
-    encoder: str = "conv"  # conv | efficientnet_lite0 | resnet18 | resnet50 | r3m (vidreward.models.encoder)
-    pretrained_path: str | None = None  # local weights for resnet* / r3m (efficientnet_lite0: from its wheel)
+    encoder: str = "conv"  # conv | efficientnet_lite0 | resnet18 | resnet50 | r3m | dinov2 (vidreward.models.encoder)
+    pretrained_path: str | None = None  # local weights for resnet* / r3m / dinov2 (efficientnet_lite0: from its wheel)
     finetune: bool = False  # train a pretrained trunk too; default frozen, its features cached beside the shards
     augment: bool = True
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
