@@ -208,7 +208,7 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
 
 
 def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | None = None) -> list[dict]:
-    """summary.csv, summary.md and curves.png of every run under ``root``; runs are cut at ``budget`` and
+    """summary.csv, summary.md and curves.png (the benchmark tasks and ``all``) of every run under ``root``; runs are cut at ``budget`` and
     only steps every seed of a (task, reward) has reached count. A reward run on every one of ``bench_tasks``
     (default: every task there) also gets an ``all`` row: the IQM over all its runs of those tasks (rliable's
     aggregate), at the steps they share; calibration-only tasks then stay out of it."""
@@ -254,7 +254,7 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     (root / "summary.md").write_text("\n".join(lines) + "\n")
-    plot(curves, root / "curves.png")
+    plot({k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"}, root / "curves.png")
     return out
 
 
@@ -265,13 +265,15 @@ def plot(curves: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     tasks = sorted({t for t, _ in curves if t != "all"}) + (["all"] if any(t == "all" for t, _ in curves) else [])
+    names = sorted({r for _, r in curves})
+    colour = {r: plt.get_cmap("tab10")(i % 10) for i, r in enumerate(names)}  # one colour per reward everywhere
     cols = min(3, len(tasks))
     rows = -(-len(tasks) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False)
     for (task, reward), (steps, curve, band, n) in sorted(curves.items()):
         ax = axes.flat[tasks.index(task)]
-        (line,) = ax.plot(steps, curve, label=f"{reward} (n={n})")
-        ax.fill_between(steps, band[:, 0], band[:, 1], color=line.get_color(), alpha=0.15)
+        ax.plot(steps, curve, label=f"{reward} (n={n})", color=colour[reward])
+        ax.fill_between(steps, band[:, 0], band[:, 1], color=colour[reward], alpha=0.12)
         ax.set_title("all tasks (IQM over every run)" if task == "all" else task)
         ax.set_xlabel("env steps")
         ax.set_ylabel("success rate (IQM over seeds)")
