@@ -208,8 +208,8 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
 
 
 def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | None = None) -> list[dict]:
-    """summary.csv, summary.md and curves.png (the benchmark tasks and ``all``) of every run under ``root``; runs are cut at ``budget`` and
-    only steps every seed of a (task, reward) has reached count. A reward run on every one of ``bench_tasks``
+    """summary.csv, summary.md and curves.png (the benchmark tasks and ``all``) of every run under ``root``; runs
+    are cut at ``budget`` and only steps every seed of a (task, reward) has reached count. A reward run on every one of ``bench_tasks``
     (default: every task there) also gets an ``all`` row: the IQM over all its runs of those tasks (rliable's
     aggregate), at the steps they share; calibration-only tasks then stay out of it."""
     groups = collect(root)
@@ -309,7 +309,7 @@ def main() -> None:
                     help="seed-major: every task and reward gets seed 0 before any gets seed 1 (partial results stay balanced)")  # fmt: skip
     ap.add_argument("--commit", action="store_true", help="git-commit each finished run's evidence")
     a = ap.parse_args()
-    seeds, tasks = [int(s) for s in a.seeds.split(",")], a.tasks.split(",")
+    seeds, tasks, all_tasks = [int(s) for s in a.seeds.split(",")], a.tasks.split(","), a.all_tasks.split(",")
     if a.suite == "agent":
         root = DOCS / "rl-agent"
         names = a.agents.split(",")
@@ -340,11 +340,11 @@ def main() -> None:
             except subprocess.CalledProcessError as e:  # e.g. no expert clips of the task: say so, go on
                 print(f"  failed (exit {e.returncode}); its log: {work.parent / (work.name + '.log')}", flush=True)
                 continue
-            summarise(root, bench_tasks=a.all_tasks.split(","))
+            summarise(root, bench_tasks=all_tasks)
             if a.commit:
                 commit([root / "summary.csv", root / "summary.md", root / "curves.png"], f"bench-rl: {root.name} summary")
     for r in [DOCS / "rl-agent", DOCS / "rl"] if a.suite == "summary" else [root]:
-        rows = summarise(r, bench_tasks=a.all_tasks.split(","))
+        rows = summarise(r, bench_tasks=all_tasks)
         print((r / "summary.md").read_text() if rows else f"no finished runs under {r}")
 
 

@@ -87,3 +87,8 @@ def test_trained_checkpoint_loads_after_the_weights_file_is_gone(tmp_path, kind)
     with torch.no_grad():
         torch.testing.assert_close(loaded.reward(frames, goal.expand(3, -1, -1, -1)),
                                    model.reward(frames, goal.expand(3, -1, -1, -1)))  # fmt: skip
+
+
+def test_checkpoint_weights_do_not_bypass_validation():
+    with pytest.raises(ValueError, match="resolution must be at least 16"):
+        EncoderConfig(kind="dinov2", resolution=8, weights={})

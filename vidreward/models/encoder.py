@@ -46,11 +46,10 @@ class EncoderConfig:
     def __post_init__(self) -> None:
         if self.kind not in ENCODERS:
             raise ValueError(f"encoder kind must be one of {', '.join(ENCODERS)}, got {self.kind!r}")
-        if self.weights is not None:
-            return
-        if self.kind == "r3m" and not self.pretrained_path:
+        needs_file = self.weights is None and not self.pretrained_path  # a checkpoint's own weights stand in
+        if self.kind == "r3m" and needs_file:
             raise ValueError("--encoder r3m needs --pretrained-path (an R3M checkpoint such as model.pt)")
-        if self.kind == "dinov2" and not self.pretrained_path:
+        if self.kind == "dinov2" and needs_file:
             raise ValueError("--encoder dinov2 needs --pretrained-path (a DINOv2 state_dict such as dinov2_vits14_pretrain.pth)")
         if self.resolution < 16:
             raise ValueError(f"encoder resolution must be at least 16, got {self.resolution}")
@@ -217,14 +216,12 @@ def resnet(cfg: EncoderConfig) -> PretrainedTrunk:
     kind = cfg.kind
     if cfg.weights is not None:  # a trained checkpoint's own trunk (torchvision names)
         state = cfg.weights
-        if kind == "r3m":
-            kind = "resnet50" if "layer1.0.conv3.weight" in state else "resnet18"
+    elif kind == "r3m":  # EncoderConfig makes sure it has a file
+        state = load_r3m_state(cfg.pretrained_path)
     elif cfg.pretrained_path:
-        if kind == "r3m":
-            state = load_r3m_state(cfg.pretrained_path)
-            kind = "resnet50" if "layer1.0.conv3.weight" in state else "resnet18"
-        else:
-            state = torch.load(cfg.pretrained_path, map_location="cpu", weights_only=True)
+        state = torch.load(cfg.pretrained_path, map_location="cpu", weights_only=True)
+    if kind == "r3m":
+        kind = "resnet50" if "layer1.0.conv3.weight" in state else "resnet18"
     net = getattr(torchvision.models, kind)(weights=None)
     if state is not None:
         state = {k: v for k, v in state.items() if not k.startswith("fc.")}
@@ -242,9 +239,10 @@ def dinov2(cfg: EncoderConfig) -> PretrainedTrunk:
     from vidreward.models.vit import dinov2_from_state
 
     if cfg.weights is not None:
-        return PretrainedTrunk(cfg, (net := dinov2_from_state(cfg.weights, "the checkpoint's trunk")), net.width, False)
-    state = torch.load(cfg.pretrained_path, map_location="cpu", weights_only=True)
-    net = dinov2_from_state(state.get("model", state) if isinstance(state, dict) else state, cfg.pretrained_path)
+        net = dinov2_from_state(cfg.weights, "the checkpoint's trunk")
+    else:
+        state = torch.load(cfg.pretrained_path, map_location="cpu", weights_only=True)
+        net = dinov2_from_state(state.get("model", state) if isinstance(state, dict) else state, cfg.pretrained_path)
     return PretrainedTrunk(cfg, net, net.width, spatial=False)
 
 
