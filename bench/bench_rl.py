@@ -148,10 +148,13 @@ def iqm(x: np.ndarray) -> float:
 def stratified_bootstrap_ci(per_task: list[np.ndarray], reps: int = 2000, seed: int = 0) -> tuple[float, float]:
     """95 % percentile interval of the IQM over all runs of all tasks; ``per_task`` holds each task's run scores,
     and runs are resampled with replacement within each task (rliable's stratified bootstrap)."""
+    from scipy.stats import trim_mean
+
     rng = np.random.default_rng(seed)
-    stats = np.empty(reps)
-    for i in range(reps):
-        stats[i] = iqm(np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task]))
+    # The draws in the order of one resample at a time; the IQM (rliable's: a 25 % trimmed mean) of all resamples
+    # in one call, since a call per resample cost most of a summary's minutes.
+    samples = np.stack([np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task]) for _ in range(reps)])
+    stats = trim_mean(samples.astype(float), 0.25, axis=1)
     return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
 
 

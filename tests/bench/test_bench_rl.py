@@ -73,3 +73,12 @@ def test_stratified_bootstrap_resamples_within_task(bench_rl):
     # One run per task: every resample is the same set, so the interval collapses to the point estimate.
     lo, hi = bench_rl.stratified_bootstrap_ci([np.array([0.2]), np.array([0.9])], reps=50)
     assert lo == pytest.approx(hi) == pytest.approx(bench_rl.iqm([0.2, 0.9]))
+
+
+def test_stratified_bootstrap_matches_rliable_per_resample(bench_rl):
+    # The vectorised IQM over resamples gives the interval that rliable's IQM of each resample in turn gives.
+    per_task = [np.array([0.0, 0.3, 1.0]), np.array([0.1, 0.8, 0.9, 1.0]), np.array([0.5, 0.6])]
+    rng = np.random.default_rng(3)
+    stats = [bench_rl.iqm(np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task])) for _ in range(200)]
+    expected = (np.percentile(stats, 2.5), np.percentile(stats, 97.5))
+    assert bench_rl.stratified_bootstrap_ci(per_task, reps=200, seed=3) == pytest.approx(expected)
