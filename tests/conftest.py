@@ -3,8 +3,9 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
-from factories import write_video
+from factories import write_frame_shards, write_video
 
 
 @pytest.fixture
@@ -26,3 +27,32 @@ def ssv2_root(tmp_path: Path) -> Path:
         json.dumps([{**entry(3, "pulling c"), "task": "pull"}, entry(6, "text")])
     )
     return root
+
+
+@pytest.fixture(scope="session")
+def expert_shards(tmp_path_factory):
+    """Expert-like clips of reach-v3 from the corner camera, rendered by the real simulator."""
+    from vidreward.datasets.metaworld_render import FrameRenderer, expert_policy, make_env
+
+    root = tmp_path_factory.mktemp("expert")
+    clips, labels, splits = {}, {}, {}
+    for ep in range(2):
+        env = make_env("reach-v3", 100 + ep)
+        r = FrameRenderer(env, 32, 32)
+        obs, _ = env.reset(seed=100 + ep)
+        pol, frames = expert_policy("reach-v3"), []
+        for t in range(60):
+            obs, *_ = env.step(pol.get_action(obs))
+            if t % 8 == 0:
+                frames.append(r.render("corner"))
+        r.close()
+        clips[f"reach-{ep}"] = np.stack(frames)
+        labels[f"reach-{ep}"] = "reach-v3"
+        splits[f"reach-{ep}"] = "validation" if ep else "train"
+    out = write_frame_shards(root, clips, labels, splits)
+    import pandas as pd
+
+    df = pd.read_parquet(out / "manifest.parquet")
+    df["camera"] = "corner"
+    df.to_parquet(out / "manifest.parquet")
+    return out

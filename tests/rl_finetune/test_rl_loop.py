@@ -2,7 +2,6 @@ import csv
 
 import numpy as np
 import pytest
-from factories import write_frame_shards
 
 from vidreward.pipeline.cli import main
 
@@ -10,35 +9,6 @@ from vidreward.pipeline.cli import main
 def rows(path):
     with open(path) as f:
         return list(csv.DictReader(f))
-
-
-@pytest.fixture(scope="module")
-def expert_shards(tmp_path_factory):
-    """Expert-like clips of reach-v3 from the corner camera, rendered by the real simulator."""
-    from vidreward.datasets.metaworld_render import FrameRenderer, expert_policy, make_env
-
-    root = tmp_path_factory.mktemp("expert")
-    clips, labels, splits = {}, {}, {}
-    for ep in range(2):
-        env = make_env("reach-v3", 100 + ep)
-        r = FrameRenderer(env, 32, 32)
-        obs, _ = env.reset(seed=100 + ep)
-        pol, frames = expert_policy("reach-v3"), []
-        for t in range(60):
-            obs, *_ = env.step(pol.get_action(obs))
-            if t % 8 == 0:
-                frames.append(r.render("corner"))
-        r.close()
-        clips[f"reach-{ep}"] = np.stack(frames)
-        labels[f"reach-{ep}"] = "reach-v3"
-        splits[f"reach-{ep}"] = "validation" if ep else "train"
-    out = write_frame_shards(root, clips, labels, splits)
-    import pandas as pd
-
-    df = pd.read_parquet(out / "manifest.parquet")
-    df["camera"] = "corner"
-    df.to_parquet(out / "manifest.parquet")
-    return out
 
 
 COMMON = ["--task", "reach-v3", "--steps", "200", "--num-envs", "2", "--horizon", "50", "--size", "32",

@@ -1,0 +1,144 @@
+"""Does a video reward agree with the task's own dense reward on the states an RL policy visits?
+
+Offline eval scores the models on expert clips; RL asks them about whatever the policy does. This script takes
+RL runs' replay buffers (``replay.npz`` of runs that rendered their frames), scores every stored frame with each
+frozen reward exactly as the RL stage would (same goal frame from the expert shards, same reward forms; the
+D term of Rank2Reward is left out: it changes during a run) and reports, per run and reward, the Spearman
+correlation with Meta-World's dense reward of the same transitions, pooled over the run and averaged within
+episodes (does the reward rise when the task's reward rises during one episode?), and the AUROC of the reward
+for transitions in a success state against the others (where the buffer holds both).
+
+The policy that collected a buffer was trained on one of these rewards, so on its own buffer a reward is
+judged on states it led the policy to; a buffer collected under another reward (``gail``'s, say) is the less
+selected test. Both are reported, with the reward each buffer was collected under.
+
+    MUJOCO_GL=egl .venv/bin/python bench/reward_alignment.py \
+        bench/results/rl-work/rl/faucet-close-v3/*/seed0 --output docs/results/rl-alignment
+
+writes ``OUT/alignment.csv`` and ``OUT/alignment.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+from scipy.stats import rankdata, spearmanr
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from vidreward.rl_finetune.rewards import RewardFunction, RewardSpec  # noqa: E402
+
+REWARDS = ("hold_r", "hold_c", "ranking", "pixel")
+MODEL_DIR = {"hold_r": "hold_r", "hold_c": "hold_c", "ranking": "ranking"}
+
+
+def reward_function(name: str, reward_run: Path, goal: np.ndarray, size: int) -> RewardFunction:
+    model = pixel = None
+    if name == "pixel":
+        from vidreward.eval.baselines import PixelDistance
+
+        pixel = PixelDistance(size)
+    else:
+        from vidreward.models import load_reward
+
+        model = load_reward(reward_run / MODEL_DIR[name])
+    return RewardFunction(RewardSpec(name), model, goal, pixel)
+
+
+def score(fn: RewardFunction, frames: np.ndarray, starts: np.ndarray, batch: int = 256) -> np.ndarray:
+    zeros = np.zeros(batch, np.float32)
+    out = [fn.base(frames[i : i + batch], zeros[: len(frames[i : i + batch])], zeros[: len(frames[i : i + batch])] > 0,
+                   start=starts[i : i + batch]) for i in range(0, len(frames), batch)]  # fmt: skip
+    return np.concatenate(out)
+
+
+def within_episode(x: np.ndarray, y: np.ndarray, episode: np.ndarray) -> float:
+    """Mean over episodes of the Spearman correlation of ``x`` and ``y`` across that episode's steps (episodes where
+    either is constant are skipped)."""
+    rs = []
+    for e in np.unique(episode):
+        m = episode == e
+        if np.ptp(x[m]) > 0 and np.ptp(y[m]) > 0:
+            rs.append(spearmanr(x[m], y[m]).statistic)
+    return float(np.mean(rs)) if rs else float("nan")
+
+
+def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shards: list[Path] | None) -> tuple:
+    """(config, replay arrays, {reward: score of every stored frame}) for one RL run folder."""
+    from vidreward.rl_finetune.expert import expert_frames
+
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    data = dict(np.load(run / "replay.npz"))
+    frames, episode = data["next_frame"], data["episode"]
+    if frames.ndim != 4 or frames.shape[1] == 0:
+        raise ValueError(f"{run}/replay.npz holds no frames (a run whose reward needs no pixels renders none)")
+    resets = dict(zip(data["reset_ids"].tolist(), data["reset_frames"]))
+    starts = np.stack([resets[int(e)] for e in episode])
+    reward_run = reward_run or REPO / (cfg.get("reward_run") or "runs/default")
+    shards = expert_shards or [REPO / p for p in cfg["expert_shards"]]
+    _, goal, _ = expert_frames(shards, cfg["task"], cfg["camera"], cfg["size"])
+    scores = {n: score(reward_function(n, Path(reward_run), goal, cfg["size"]), frames, starts) for n in rewards}
+    return cfg, data, scores
+
+
+def success_auroc(x: np.ndarray, success: np.ndarray) -> float:
+    """P(reward of a success transition > reward of a failure one), ties half; NaN without both kinds."""
+    pos, n = int(success.sum()), len(success)
+    if pos == 0 or pos == n:
+        return float("nan")
+    ranks = rankdata(x)
+    return float((ranks[success].sum() - pos * (pos + 1) / 2) / (pos * (n - pos)))
+
+
+def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shards: list[Path] | None) -> list[dict]:
+    cfg, data, scores = load_run(run, rewards, reward_run, expert_shards)
+    env_r, episode = data["env_reward"], data["episode"]
+    rows = []
+    for name, r in scores.items():
+        rows.append({"task": cfg["task"], "collected_under": cfg["reward"], "seed": cfg["seed"], "reward": name,
+                     "transitions": len(r), "success_frac": round(float(data["success"].mean()), 4),
+                     "spearman_pooled": round(float(spearmanr(r, env_r).statistic), 3),
+                     "spearman_within_episode": round(within_episode(r, env_r, episode), 3),
+                     "success_auroc": round(success_auroc(r, data["success"].astype(bool)), 3)})  # fmt: skip
+        print(rows[-1], flush=True)
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="RL run folders holding config.yaml and replay.npz")
+    ap.add_argument("--rewards", default=",".join(REWARDS), help="frozen rewards to score the frames with")
+    ap.add_argument("--reward-run", type=Path, default=None, help="default: each run's own --reward-run, else runs/default")
+    ap.add_argument("--expert-shards", default=None, help="comma-separated; default: each run's own")
+    ap.add_argument("--output", type=Path, required=True)
+    a = ap.parse_args()
+    shards = [Path(p) for p in a.expert_shards.split(",")] if a.expert_shards else None
+    rows = []
+    for run in a.runs:
+        try:
+            rows += analyse(run, a.rewards.split(","), a.reward_run, shards)
+        except (ValueError, FileNotFoundError, KeyError) as e:
+            print(f"skipping {run}: {e}", file=sys.stderr)
+    if not rows:
+        sys.exit("no run could be analysed")
+    a.output.mkdir(parents=True, exist_ok=True)
+    with (a.output / "alignment.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    head = "| task | buffer collected under | seed | reward scored | transitions | success frac | Spearman vs dense, pooled | within episodes | success AUROC |"
+    lines = [head, "|" + "---|" * 9]
+    lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['transitions']} | "
+              f"{r['success_frac']} | {r['spearman_pooled']:.2f} | {r['spearman_within_episode']:.2f} | {r['success_auroc']:.2f} |" for r in rows]  # fmt: skip
+    (a.output / "alignment.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

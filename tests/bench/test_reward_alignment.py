@@ -1,0 +1,53 @@
+"""bench/reward_alignment.py: frozen rewards scored on an RL run's own replay frames against the dense reward."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vidreward.pipeline.cli import main
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def alignment():
+    spec = importlib.util.spec_from_file_location("reward_alignment", REPO / "bench" / "reward_alignment.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_within_episode_correlation(alignment):
+    episode = np.repeat([0, 1, 2], 4)
+    y = np.array([1, 2, 3, 4, 4, 3, 2, 1, 5, 5, 5, 5], float)
+    assert alignment.within_episode(y, y, episode) == pytest.approx(1.0)  # episode 2 is constant: skipped
+    assert alignment.within_episode(-y, y, episode) == pytest.approx(-1.0)
+    assert np.isnan(alignment.within_episode(np.ones(4), np.arange(4.0), np.zeros(4)))
+
+
+def test_success_auroc(alignment):
+    x = np.array([0.1, 0.5, 0.9, 0.9])
+    assert alignment.success_auroc(x, np.array([False, False, True, True])) == pytest.approx(1.0)
+    assert alignment.success_auroc(x, np.array([True, False, False, False])) == pytest.approx(0.0)
+    assert alignment.success_auroc(x, np.array([False, False, True, False])) == pytest.approx((1 + 1 + 0.5) / 3)
+    assert np.isnan(alignment.success_auroc(x, np.zeros(4, bool)))
+
+
+def test_scores_a_real_runs_replay_frames_and_refuses_a_run_without_frames(tmp_path, alignment, expert_shards):
+    common = ["rl", "--task", "reach-v3", "--steps", "200", "--num-envs", "2", "--horizon", "50", "--size", "32",
+              "--seed-steps", "100", "--batch-size", "32", "--eval-every", "200", "--eval-episodes", "2",
+              "--log-every", "100"]  # fmt: skip
+    pix, sparse = tmp_path / "pixel", tmp_path / "sparse"
+    assert main([*common, "--reward", "pixel", "--expert-shards", str(expert_shards), "--output", str(pix)]) == 0
+    rows = alignment.analyse(pix, ["pixel"], None, None)
+    assert len(rows) == 1 and rows[0]["reward"] == "pixel" and rows[0]["collected_under"] == "pixel"
+    assert rows[0]["transitions"] == 200 and -1.0 <= rows[0]["spearman_pooled"] <= 1.0
+    # The run stored its collected reward (``base``: the pixel reward over HOLD's T, no sparse term here) in the
+    # replay; rescoring its frames against the same goal must rank the transitions identically.
+    _, data, scores = alignment.load_run(pix, ["pixel"], None, None)
+    np.testing.assert_allclose(scores["pixel"], data["base"] * (scores["pixel"][0] / data["base"][0]), rtol=1e-4)
+    assert main([*common, "--reward", "sparse", "--output", str(sparse)]) == 0
+    with pytest.raises(ValueError, match="no frames"):
+        alignment.analyse(sparse, ["pixel"], None, None)
