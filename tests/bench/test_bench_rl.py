@@ -1,22 +1,10 @@
 """bench/bench_rl.py's aggregation: the summary table is recomputed from the runs' own eval.csv files."""
 
 import csv
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture(scope="module")
-def bench_rl():
-    spec = importlib.util.spec_from_file_location("bench_rl", REPO / "bench" / "bench_rl.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
 
 STEPS = [0, 2500, 5000, 7500, 10000]
 

@@ -1,22 +1,10 @@
 """bench/reward_alignment.py: frozen rewards scored on an RL run's own replay frames against the dense reward."""
 
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from vidreward.pipeline.cli import main
-
-REPO = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture(scope="module")
-def alignment():
-    spec = importlib.util.spec_from_file_location("reward_alignment", REPO / "bench" / "reward_alignment.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_within_episode_correlation(alignment):

@@ -1,0 +1,25 @@
+"""The bench scripts are files, not package modules: fixtures load them by path."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def load_script(name: str):
+    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def bench_rl():
+    return load_script("bench_rl")
+
+
+@pytest.fixture(scope="module")
+def alignment():
+    return load_script("reward_alignment")
