@@ -32,29 +32,18 @@ from scipy.stats import rankdata, spearmanr
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from vidreward.rl_finetune.rewards import RewardFunction, RewardSpec  # noqa: E402
+from vidreward.rl_finetune.rewards import RewardFunction, RewardSpec, frozen_reward  # noqa: E402
 
 REWARDS = ("hold_r", "hold_c", "ranking", "pixel")
-MODEL_DIR = {"hold_r": "hold_r", "hold_c": "hold_c", "ranking": "ranking"}
 
 
-def reward_function(name: str, reward_run: Path, goal: np.ndarray, size: int) -> RewardFunction:
-    model = pixel = None
-    if name == "pixel":
-        from vidreward.eval.baselines import PixelDistance
-
-        pixel = PixelDistance(size)
-    else:
-        from vidreward.models import load_reward
-
-        model = load_reward(reward_run / MODEL_DIR[name])
-    return RewardFunction(RewardSpec(name), model, goal, pixel)
-
-
-def score(fn: RewardFunction, frames: np.ndarray, starts: np.ndarray, batch: int = 256) -> np.ndarray:
-    zeros = np.zeros(batch, np.float32)
-    out = [fn.base(frames[i : i + batch], zeros[: len(frames[i : i + batch])], zeros[: len(frames[i : i + batch])] > 0,
-                   start=starts[i : i + batch]) for i in range(0, len(frames), batch)]  # fmt: skip
+def score(fn: RewardFunction, frames: np.ndarray, episode: np.ndarray, resets: dict, batch: int = 256) -> np.ndarray:
+    """``fn.base`` of every frame, a batch at a time; each frame's episode reset frame is its ``start`` (s_0)."""
+    out = []
+    for i in range(0, len(frames), batch):
+        f, none = frames[i : i + batch], np.zeros(len(frames[i : i + batch]), np.float32)
+        start = np.stack([resets[int(e)] for e in episode[i : i + batch]])
+        out.append(fn.base(f, none, none > 0, start=start))
     return np.concatenate(out)
 
 
@@ -79,11 +68,10 @@ def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shar
     if frames.ndim != 4 or frames.shape[1] == 0:
         raise ValueError(f"{run}/replay.npz holds no frames (a run whose reward needs no pixels renders none)")
     resets = dict(zip(data["reset_ids"].tolist(), data["reset_frames"]))
-    starts = np.stack([resets[int(e)] for e in episode])
     reward_run = reward_run or REPO / (cfg.get("reward_run") or "runs/default")
     shards = expert_shards or [REPO / p for p in cfg["expert_shards"]]
     _, goal, _ = expert_frames(shards, cfg["task"], cfg["camera"], cfg["size"])
-    scores = {n: score(reward_function(n, Path(reward_run), goal, cfg["size"]), frames, starts) for n in rewards}
+    scores = {n: score(frozen_reward(RewardSpec(n), goal, cfg["size"], reward_run), frames, episode, resets) for n in rewards}
     return cfg, data, scores
 
 
@@ -118,6 +106,9 @@ def main() -> None:
     ap.add_argument("--expert-shards", default=None, help="comma-separated; default: each run's own")
     ap.add_argument("--output", type=Path, required=True)
     a = ap.parse_args()
+    for name in a.rewards.split(","):
+        if name not in REWARDS:
+            ap.error(f"--rewards: {name!r} is not one of {', '.join(REWARDS)}")
     shards = [Path(p) for p in a.expert_shards.split(",")] if a.expert_shards else None
     rows = []
     for run in a.runs:

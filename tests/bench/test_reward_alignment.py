@@ -1,6 +1,5 @@
 """bench/reward_alignment.py: frozen rewards scored on an RL run's own replay frames against the dense reward."""
 
-
 import numpy as np
 import pytest
 

@@ -38,7 +38,7 @@ from vidreward.rl_finetune.evaluation import Evaluator
 from vidreward.rl_finetune.expert import expert_frames, goal_image
 from vidreward.rl_finetune.relabel import Relabeller
 from vidreward.rl_finetune.replay import ReplayBuffer
-from vidreward.rl_finetune.rewards import MODEL_REWARDS, RewardFunction, RewardSpec
+from vidreward.rl_finetune.rewards import MODEL_REWARDS, RewardFunction, RewardSpec, frozen_reward
 from vidreward.rl_finetune.sac import SACAgent, SACConfig
 
 log = logging.getLogger(__name__)
@@ -155,16 +155,7 @@ class Workspace:
             positives = ends if cfg.reward == "vice" else frames
         if cfg.goal_image is not None:
             goal = goal_image(cfg.goal_image, cfg.size)
-        model = pixel = None
-        if spec.uses_model:
-            from vidreward.models import load_reward
-
-            model = load_reward(Path(cfg.reward_run) / MODEL_REWARDS[cfg.reward], device=cfg.device)
-        if cfg.reward == "pixel":
-            from vidreward.eval.baselines import PixelDistance
-
-            pixel = PixelDistance(cfg.size)
-        return RewardFunction(spec, model, goal, pixel), positives
+        return frozen_reward(spec, goal, cfg.size, cfg.reward_run, cfg.device), positives
 
     def _env_spec(self) -> EnvSpec:
         c = self.cfg

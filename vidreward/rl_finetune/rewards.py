@@ -17,6 +17,7 @@ current online ``D`` when a batch is sampled (``relabel``), because ``D`` keeps 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -113,3 +114,19 @@ class RewardFunction:
         if self.spec.name == "rank2reward":
             term = self.spec.alpha * term
         return (base + term).astype(np.float32)
+
+
+def frozen_reward(spec: RewardSpec, goal: np.ndarray | None, size: int, reward_run: Path | None = None,
+                  device: str = "cpu") -> RewardFunction:  # fmt: skip
+    """The ``RewardFunction`` of ``spec`` with its frozen parts built: the trained model of ``reward_run`` that the
+    reward reads (``MODEL_REWARDS``) and, for ``pixel``, the baseline distance at ``size``."""
+    model = pixel = None
+    if spec.uses_model and reward_run is not None:  # without a run, RewardFunction says what is missing
+        from vidreward.models import load_reward
+
+        model = load_reward(Path(reward_run) / MODEL_REWARDS[spec.name], device=device)
+    if spec.name == "pixel":
+        from vidreward.eval.baselines import PixelDistance
+
+        pixel = PixelDistance(size)
+    return RewardFunction(spec, model, goal, pixel)
