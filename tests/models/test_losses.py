@@ -187,3 +187,24 @@ def test_frozen_reward_memo_is_keyed_by_content():
     fresh = FrozenReward(rank.model).reward(frames, goal)
     np.testing.assert_allclose(changed, fresh, atol=1e-6)
     assert len(rank._memo) == 2
+
+
+@pytest.mark.parametrize("name", ["ranking", "hold_r", "discriminator"])
+def test_relational_pairing_sees_only_the_frame_goal_difference(name):
+    torch.manual_seed(0)
+    model = build_model(name, tiny_cfg(pairing="relational")).eval()
+    loss, _ = model(tiny_batch())
+    assert torch.isfinite(loss)
+    fs, fg, shift = torch.randn(5, 16), torch.randn(5, 16), torch.randn(1, 16)
+    # Whatever the frame and goal share (a view's or a scene's look, in feature space) cannot move the reward...
+    torch.testing.assert_close(model.reward_from_features(fs + shift, fg + shift), model.reward_from_features(fs, fg))
+    # ...and every goal scored against itself gets the same head input, so the same value.
+    at_goal = model.reward_from_features(fg, fg)
+    torch.testing.assert_close(at_goal, at_goal[:1].expand(5))
+    concat = build_model(name, tiny_cfg()).eval()
+    assert not torch.allclose(concat.reward_from_features(fs + shift, fg + shift), concat.reward_from_features(fs, fg))
+
+
+def test_unknown_pairing_is_refused():
+    with pytest.raises(ValueError, match="pairing must be one of concat, relational"):
+        tiny_cfg(pairing="film")

@@ -126,3 +126,15 @@ def test_ddp_two_cpu_processes(shards, tmp_path):
     assert load_reward(tmp_path / "run" / "ranking").reward(
         np.zeros((2, 16, 16, 3), np.uint8), np.zeros((16, 16, 3), np.uint8)
     ).shape == (2,)
+
+
+def test_relational_pairing_trains_serves_and_refuses_a_mismatched_resume(shards, tmp_path):
+    root, clips = shards
+    base = dict(shards=root, models=["hold_r"], val_every=2, pairing="relational", **TINY)
+    run_train(TrainConfig(output=tmp_path / "run", steps=2, **base))
+    rm = load_reward(tmp_path / "run" / "hold_r")
+    assert rm.model.cfg.pairing == "relational"
+    hold = rm.reward(np.concatenate([clips["clip08"], clips["clip08"][-1:]]), clips["clip08"][-1])
+    assert hold[-1] == 0.0 and (hold <= 0).all()
+    with pytest.raises(ValueError, match="--pairing relational, not concat"):
+        run_train(TrainConfig(output=tmp_path / "run", steps=4, resume=True, **{**base, "pairing": "concat"}))

@@ -35,6 +35,11 @@ class ModelConfig:
     neg_window_s: float = 0.4  # HOLD-C negatives beyond this many seconds
     embed_dim: int = 32  # HOLD-C embedding size
     anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
+    pairing: str = "concat"  # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
+
+    def __post_init__(self) -> None:
+        if self.pairing not in PAIRINGS:
+            raise ValueError(f"pairing must be one of {', '.join(PAIRINGS)}, got {self.pairing!r}")
 
     def to_dict(self) -> dict:
         d = asdict(replace(self, encoder=replace(self.encoder, weights=None)))
@@ -99,11 +104,28 @@ class RewardModel(nn.Module):
         return self.reward_from_features(fs, fg)
 
 
-def pair_features(fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
-    """Goal conditioning by concatenation: ``[f(s), f(g), f(s) * f(g)]``.
+PAIRINGS = ("concat", "relational")
 
-    Concatenation (rather than FiLM) lets every frame and goal be encoded once and paired cheaply in the
-    head, so a batch of G x K frames yields G x K x K training pairs for one encoder pass; FiLM would run
-    the encoder once per (frame, goal) pair. The product term gives the head a direct similarity cue.
+
+def pair_dim(cfg: ModelConfig) -> int:
+    """Input size of a goal-conditioned head."""
+    return (3 if cfg.pairing == "concat" else 2) * cfg.encoder.feature_dim
+
+
+def pair_features(fs: torch.Tensor, fg: torch.Tensor, pairing: str = "concat") -> torch.Tensor:
+    """Goal conditioning of a head on frame features ``fs`` and goal features ``fg``.
+
+    ``concat``: ``[f(s), f(g), f(s) * f(g)]``. Concatenation (rather than FiLM) lets every frame and goal be
+    encoded once and paired cheaply in the head, so a batch of G x K frames yields G x K x K training pairs for
+    one encoder pass; FiLM would run the encoder once per (frame, goal) pair. The product term gives the head a
+    direct similarity cue.
+
+    ``relational``: ``[f(s) - f(g), |f(s) - f(g)|]``: the head sees only how the frame differs from the goal,
+    never either one alone, so it cannot key its output on what a view or a scene looks like (what changes with
+    a new camera) rather than on how far the frame is from the goal (what the pixel baseline measures, and what
+    transfers). Every goal gets the same head input at ``s = g``, so ``d(g, g)`` is one constant.
     """
+    if pairing == "relational":
+        diff = fs - fg
+        return torch.cat([diff, diff.abs()], dim=-1)
     return torch.cat([fs, fg, fs * fg], dim=-1)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from vidreward.models.base import ModelConfig, RewardModel, pair_features
+from vidreward.models.base import ModelConfig, RewardModel, pair_dim, pair_features
 from vidreward.nn import mlp
 
 
@@ -27,13 +27,12 @@ class Ranking(RewardModel):
 
     def __init__(self, cfg: ModelConfig):
         super().__init__(cfg)
-        d = cfg.encoder.feature_dim
         self.needs_goal = cfg.goal_conditioned
-        self.head = mlp(3 * d if cfg.goal_conditioned else d, cfg.hidden, 1)
+        self.head = mlp(pair_dim(cfg) if cfg.goal_conditioned else cfg.encoder.feature_dim, cfg.hidden, 1)
 
     def utility(self, fs: torch.Tensor, fg: torch.Tensor | None) -> torch.Tensor:
         """u(s, g): (..., F) features -> (...) utilities."""
-        x = pair_features(fs, fg) if self.needs_goal else fs
+        x = pair_features(fs, fg, self.cfg.pairing) if self.needs_goal else fs
         return self.head(x).squeeze(-1)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:

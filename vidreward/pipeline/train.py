@@ -63,6 +63,7 @@ class TrainConfig:
     finetune: bool = False  # train a pretrained trunk too; default frozen, its features cached beside the shards
     augment: bool = True
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
+    pairing: str = "concat"  # goal-conditioned heads: concat | relational (vidreward.models.base.pair_features)
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
     val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split
@@ -91,7 +92,7 @@ class TrainConfig:
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
                             augment=self.augment, finetune=self.finetune)  # fmt: skip
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
-        return ModelConfig(encoder=enc)
+        return ModelConfig(encoder=enc, pairing=self.pairing)
 
 
 def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
@@ -199,6 +200,9 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     model = build_model(name, mcfg).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resumed is not None:
+        was = resumed.get("model_config", {}).get("pairing", "concat")
+        if was != mcfg.pairing:
+            raise ValueError(f"{last_path} was trained with --pairing {was}, not {mcfg.pairing}; resume with the same flags")
         model.load_state_dict(resumed["model"])
         opt.load_state_dict(resumed["optimizer"])
         start, best = resumed["step"], resumed["best"]

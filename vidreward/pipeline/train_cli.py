@@ -34,6 +34,9 @@ def _train(p):
     p.add_argument("--no-augment", action="store_true")
     p.add_argument("--cross-view-prob", type=float, default=0.5,
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
+    p.add_argument("--pairing", default=d["pairing"].default, choices=["concat", "relational"],
+                   help="how goal-conditioned heads see a frame and its goal: concat [f(s), f(g), f(s)f(g)] or "
+                        "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone)")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
     p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
     p.add_argument("--threads", type=int, default=None)
@@ -57,7 +60,7 @@ def _train(p):
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
-            augment=not a.no_augment, cross_view_prob=a.cross_view_prob, alpha=a.alpha,
+            augment=not a.no_augment, cross_view_prob=a.cross_view_prob, pairing=a.pairing, alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
             force=a.force, threads=a.threads,
         )  # fmt: skip
