@@ -34,7 +34,7 @@ sys.path.insert(0, str(REPO))
 
 from vidreward.rl_finetune.rewards import RewardFunction, RewardSpec, frozen_reward  # noqa: E402
 
-REWARDS = ("hold_r", "hold_c", "ranking", "pixel")
+REWARDS = ("hold_r", "hold_c", "ranking", "pixel", "random_encoder")
 
 
 def score(fn: RewardFunction, frames: np.ndarray, episode: np.ndarray, resets: dict, batch: int = 256) -> np.ndarray:

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import torch
 
 from vidreward.rl_finetune.discriminator import OnlineDiscriminator
 from vidreward.rl_finetune.replay import ReplayBuffer
@@ -39,11 +40,29 @@ def test_pixel_reward_is_calibrated_like_hold_and_takes_plus_sparse():
     from vidreward.eval.baselines import PixelDistance
 
     goal = np.full((16, 16, 3), 255, np.uint8)
-    fn = RewardFunction(RewardSpec("pixel", plus_sparse=True), goal=goal, pixel=PixelDistance(16))
+    fn = RewardFunction(RewardSpec("pixel", plus_sparse=True), goal=goal, baseline=PixelDistance(16))
     fn.calibrate(frames_of([0, 0]))  # RMS distance 2 from the goal on the models' [-1, 1] input -> T = 6
     assert fn.scale == pytest.approx(6.0, rel=1e-3)
     r = fn.base(frames_of([0, 255]), np.zeros(2), np.array([False, True]))
     assert r[0] == pytest.approx(-1 / 3, rel=1e-3) and r[1] == pytest.approx(1.0, abs=1e-4)  # at the goal: 0 + 1
+
+
+def test_random_encoder_reward_is_built_frozen_and_leaves_the_callers_rng_alone():
+    from vidreward.rl_finetune.rewards import frozen_reward
+
+    goal = np.full((16, 16, 3), 255, np.uint8)
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    fn = frozen_reward(RewardSpec("random_encoder"), goal, 16)
+    torch.testing.assert_close(torch.rand(3), expected)  # building it did not reseed the RL run's torch RNG
+    fn.calibrate(frames_of([0, 40]))
+    r = fn.base(frames_of([0, 40, 255]), np.zeros(3), np.zeros(3, bool))
+    assert r[:2].mean() == pytest.approx(-1 / 3, rel=1e-4) and r[2] == pytest.approx(0.0, abs=1e-6)
+    again = frozen_reward(RewardSpec("random_encoder"), goal, 16)  # the same weights every time
+    np.testing.assert_allclose(again.baseline.reward(frames_of([0, 40]), goal), fn.baseline.reward(frames_of([0, 40]), goal))
+    with pytest.raises(ValueError, match="needs its baseline distance"):
+        RewardFunction(RewardSpec("random_encoder"), goal=goal)
 
 
 def test_discriminator_reward_forms():

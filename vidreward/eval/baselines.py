@@ -34,9 +34,10 @@ class RandomEncoderDistance:
     needs_goal = True
 
     def __init__(self, resolution: int = 64, seed: int = 0):
-        torch.manual_seed(seed)
         cfg = EncoderConfig(resolution=resolution, augment=False)
-        self.pre, self.enc = Preprocess(cfg), ConvEncoder(cfg).eval()
+        with torch.random.fork_rng(devices=[]):  # the same weights for a seed, and the caller's RNG left alone
+            torch.manual_seed(seed)
+            self.pre, self.enc = Preprocess(cfg), ConvEncoder(cfg).eval()
 
     @torch.no_grad()
     def reward(self, frames, goal) -> np.ndarray:

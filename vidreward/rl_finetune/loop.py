@@ -38,7 +38,7 @@ from vidreward.rl_finetune.evaluation import Evaluator
 from vidreward.rl_finetune.expert import expert_frames, goal_image
 from vidreward.rl_finetune.relabel import Relabeller
 from vidreward.rl_finetune.replay import ReplayBuffer
-from vidreward.rl_finetune.rewards import MODEL_REWARDS, RewardFunction, RewardSpec, frozen_reward
+from vidreward.rl_finetune.rewards import BASELINE_REWARDS, MODEL_REWARDS, RewardFunction, RewardSpec, frozen_reward
 from vidreward.rl_finetune.sac import SACAgent, SACConfig
 
 log = logging.getLogger(__name__)
@@ -148,7 +148,7 @@ class Workspace:
         """The reward function, and the discriminator's positives (expert frames; VICE: their goal frames)."""
         cfg = self.cfg
         goal, positives = None, None
-        if spec.uses_disc or spec.uses_model or cfg.reward == "pixel":
+        if spec.uses_disc or spec.uses_model or spec.name in BASELINE_REWARDS:
             if not cfg.expert_shards:
                 raise ValueError(f"--reward {cfg.reward} needs --expert-shards with clips of {cfg.task}")
             frames, goal, ends = expert_frames(cfg.expert_shards, cfg.task, cfg.camera, cfg.size)

@@ -9,7 +9,8 @@ current online ``D`` when a batch is sampled (``relabel``), because ``D`` keeps 
 - ``rank2reward``: Rank2Reward Eq. 5, ``log p_RF(s') + alpha * (log D(s') - log(1 - D(s')))``.
 - ``hold_r``, ``hold_c``: HOLD Eq. 4, ``-max(0, d(s', g) - d(g, g)) / T``, ``T`` calibrated so initial
   frames score about -1/3; ``plus_sparse`` adds the sparse reward (the HOLD paper's setting).
-- ``pixel``: the baseline distance in the same form, ``-||s' - g|| / T`` (RMS over pixels), ``T`` calibrated alike.
+- ``pixel``: the baseline distance in the same form, ``-||s' - g|| / T`` (RMS over pixels), ``T`` calibrated alike;
+  ``random_encoder``: likewise in the features of a randomly initialised conv encoder (``vidreward.eval.baselines``).
 - ``gail``: ``-log(1 - D(s'))``; ``airl``: ``log D - log(1 - D)``; ``vice``: ``log D(s')`` with ``D``
   trained on expert goal frames only.
 """
@@ -28,8 +29,9 @@ DISC_FORMS = {
     "vice": lambda logit: -np.logaddexp(0.0, -logit),  # log sigmoid(x)
 }
 MODEL_REWARDS = {"ranking": "ranking", "rank2reward": "ranking", "hold_r": "hold_r", "hold_c": "hold_c"}
-DISTANCE_REWARDS = ("hold_r", "hold_c", "pixel")  # HOLD Eq. 4's form: T calibrated on the initial frames
-REWARDS = ("sparse", "oracle", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice", "pixel")
+BASELINE_REWARDS = ("pixel", "random_encoder")  # untrained distances (vidreward.eval.baselines.BASELINES)
+DISTANCE_REWARDS = ("hold_r", "hold_c", *BASELINE_REWARDS)  # HOLD Eq. 4's form: T calibrated on the initial frames
+REWARDS = ("sparse", "oracle", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice", *BASELINE_REWARDS)
 
 
 @dataclass
@@ -60,10 +62,13 @@ MIN_HOLD_SCALE = 1e-3  # smallest T accepted: below it the initial frames are al
 
 
 class RewardFunction:
-    """``base`` at collection, ``total`` at sampling. ``model`` is a frozen reward (``load_reward``)."""
+    """``base`` at collection, ``total`` at sampling. ``model`` is a frozen reward (``load_reward``), ``baseline``
+    the untrained distance of a ``BASELINE_REWARDS`` reward."""
 
-    def __init__(self, spec: RewardSpec, model=None, goal: np.ndarray | None = None, pixel=None):
-        self.spec, self.model, self.goal, self.pixel = spec, model, goal, pixel
+    def __init__(self, spec: RewardSpec, model=None, goal: np.ndarray | None = None, baseline=None):
+        self.spec, self.model, self.goal, self.baseline = spec, model, goal, baseline
+        if spec.name in BASELINE_REWARDS and baseline is None:
+            raise ValueError(f"--reward {spec.name} needs its baseline distance")
         self.scale = 1.0  # HOLD's T
         if spec.uses_model and model is None:
             raise ValueError(f"--reward {spec.name} needs a trained model (--reward-run)")
@@ -92,7 +97,7 @@ class RewardFunction:
             return success.astype(np.float32)
         if name == "oracle":
             return env_reward.astype(np.float32)
-        if name in MODEL_REWARDS or name == "pixel":
+        if name in MODEL_REWARDS or name in BASELINE_REWARDS:
             r = self._raw(frames, start) / self.scale
             if self.spec.plus_sparse:
                 r = r + success.astype(np.float32)
@@ -101,8 +106,8 @@ class RewardFunction:
 
     def _raw(self, frames: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """The frozen reward's own score, before HOLD's ``T`` and the sparse term."""
-        if self.spec.name == "pixel":
-            return self.pixel.reward(frames, self.goal)
+        if self.spec.name in BASELINE_REWARDS:
+            return self.baseline.reward(frames, self.goal)
         goal = self.goal if getattr(self.model, "needs_goal", True) else None
         # Frozen rewards use ``start`` where their model is anchored on it (ranking) and ignore it otherwise.
         return self.model.reward(frames, goal) if start is None else self.model.reward(frames, goal, start)
@@ -119,14 +124,14 @@ class RewardFunction:
 def frozen_reward(spec: RewardSpec, goal: np.ndarray | None, size: int, reward_run: Path | None = None,
                   device: str = "cpu") -> RewardFunction:  # fmt: skip
     """The ``RewardFunction`` of ``spec`` with its frozen parts built: the trained model of ``reward_run`` that the
-    reward reads (``MODEL_REWARDS``) and, for ``pixel``, the baseline distance at ``size``."""
-    model = pixel = None
+    reward reads (``MODEL_REWARDS``) and, for ``BASELINE_REWARDS``, the baseline distance at ``size``."""
+    model = baseline = None
     if spec.uses_model and reward_run is not None:  # without a run, RewardFunction says what is missing
         from vidreward.models import load_reward
 
         model = load_reward(Path(reward_run) / MODEL_REWARDS[spec.name], device=device)
-    if spec.name == "pixel":
-        from vidreward.eval.baselines import PixelDistance
+    if spec.name in BASELINE_REWARDS:
+        from vidreward.eval.baselines import BASELINES
 
-        pixel = PixelDistance(size)
-    return RewardFunction(spec, model, goal, pixel)
+        baseline = BASELINES[spec.name](size)
+    return RewardFunction(spec, model, goal, baseline)
