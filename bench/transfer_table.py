@@ -6,13 +6,16 @@
 One table per slice of the held-out clips (new episodes of trained tasks from ``corner``; unseen camera
 ``corner2``; egocentric ``gripperPOV``; unseen tasks), a row per cell (encoder, training data, objective), a
 column per model; cells ``voc / voc_other_goal / cross_view_voc / cf_auroc``. The baselines (same clips, same
-resolution in every cell) close each table; ✗ marks a learned number not above the best baseline.
+resolution in every cell) close each table; ✗ marks a learned number not above the best baseline. Cells named
+``<name>-s<k>`` are seeds of one configuration: where two or more are present a ``<name> (mean of N seeds)`` row
+follows them (each number the mean over the seeds that have it; ✗ against the same clips' baselines).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -36,6 +39,38 @@ def cell(models: dict, model: str) -> str:
     return " / ".join(out)
 
 
+def mean_cell(runs: list[dict]) -> dict:
+    """The seed mean of ``metrics.json`` trees: numbers averaged over the runs that have them, the rest from the
+    first run that has it (the baselines are the same clips in every run, so their mean is their value)."""
+    out: dict = {}
+    for key in dict.fromkeys(k for r in runs for k in r):
+        vals = [r[key] for r in runs if key in r]
+        if all(isinstance(v, dict) for v in vals):
+            out[key] = mean_cell(vals)
+        elif all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+            out[key] = sum(vals) / len(vals)
+        else:
+            out[key] = vals[0]
+    return out
+
+
+def with_seed_means(cells: dict[str, dict]) -> dict[str, dict]:
+    """``cells`` with a mean row after each configuration that has two or more ``-s<k>`` seed cells."""
+    groups: dict[str, list[str]] = {}
+    for name in cells:
+        m = re.fullmatch(r"(.+)-s(\d+)", name)
+        if m:
+            groups.setdefault(m.group(1), []).append(name)
+    out: dict[str, dict] = {}
+    for name, c in cells.items():
+        out[name] = c
+        m = re.fullmatch(r"(.+)-s(\d+)", name)
+        if m and len(groups[m.group(1)]) > 1 and name == groups[m.group(1)][-1]:
+            seeds = groups[m.group(1)]
+            out[f"{m.group(1)} (mean of {len(seeds)} seeds)"] = mean_cell([cells[n] for n in seeds])
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("root", type=Path)
@@ -49,6 +84,7 @@ def main() -> None:
         for name, p in found.items():
             (a.copy / name).mkdir(parents=True, exist_ok=True)
             shutil.copy(p, a.copy / name / "metrics.json")
+    cells = with_seed_means(cells)
     print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline (pixel, random_encoder) on the same clips.\n")
     for title, (group, key) in SLICES.items():
         having = [m for m in cells.values() if key in m.get(group, {})]

@@ -23,3 +23,8 @@ def bench_rl():
 @pytest.fixture(scope="module")
 def alignment():
     return load_script("reward_alignment")
+
+
+@pytest.fixture(scope="module")
+def transfer_table():
+    return load_script("transfer_table")
