@@ -15,7 +15,8 @@ selected test. Both are reported, with the reward each buffer was collected unde
     MUJOCO_GL=egl .venv/bin/python bench/reward_alignment.py \
         bench/results/rl-work/rl/faucet-close-v3/*/seed0 --output docs/results/rl-alignment
 
-writes ``OUT/alignment.csv`` and ``OUT/alignment.md``.
+writes ``OUT/alignment.csv`` and ``OUT/alignment.md`` (with the reward run whose models scored each row;
+``--reward-run`` scores the same buffers with another run's models).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from scipy.stats import rankdata, spearmanr
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from vidreward.rl_finetune.rewards import RewardFunction, RewardSpec, frozen_reward  # noqa: E402
+from vidreward.rl_finetune.rewards import BASELINE_REWARDS, RewardFunction, RewardSpec, frozen_reward  # noqa: E402
 
 REWARDS = ("hold_r", "hold_c", "ranking", "pixel", "random_encoder")
 
@@ -72,6 +73,8 @@ def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shar
     shards = expert_shards or [REPO / p for p in cfg["expert_shards"]]
     _, goal, _ = expert_frames(shards, cfg["task"], cfg["camera"], cfg["size"])
     scores = {n: score(frozen_reward(RewardSpec(n), goal, cfg["size"], reward_run), frames, episode, resets) for n in rewards}
+    model_run = Path(reward_run).resolve()
+    cfg["scored_by"] = model_run.relative_to(REPO) if model_run.is_relative_to(REPO) else model_run
     return cfg, data, scores
 
 
@@ -89,7 +92,9 @@ def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shard
     env_r, episode = data["env_reward"], data["episode"]
     rows = []
     for name, r in scores.items():
+        model_run = "-" if name in BASELINE_REWARDS else str(cfg["scored_by"])
         rows.append({"task": cfg["task"], "collected_under": cfg["reward"], "seed": cfg["seed"], "reward": name,
+                     "model_run": model_run,
                      "transitions": len(r), "success_frac": round(float(data["success"].mean()), 4),
                      "spearman_pooled": round(float(spearmanr(r, env_r).statistic), 3),
                      "spearman_within_episode": round(within_episode(r, env_r, episode), 3),
@@ -123,9 +128,9 @@ def main() -> None:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    head = "| task | buffer collected under | seed | reward scored | transitions | success frac | Spearman vs dense, pooled | within episodes | success AUROC |"
-    lines = [head, "|" + "---|" * 9]
-    lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['transitions']} | "
+    head = "| task | buffer collected under | seed | reward scored | model run | transitions | success frac | Spearman vs dense, pooled | within episodes | success AUROC |"
+    lines = [head, "|" + "---|" * 10]
+    lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['model_run']} | {r['transitions']} | "
               f"{r['success_frac']} | {r['spearman_pooled']:.2f} | {r['spearman_within_episode']:.2f} | {r['success_auroc']:.2f} |" for r in rows]  # fmt: skip
     (a.output / "alignment.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

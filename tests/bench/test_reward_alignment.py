@@ -28,9 +28,10 @@ def test_scores_a_real_runs_replay_frames_and_refuses_a_run_without_frames(tmp_p
               "--log-every", "100"]  # fmt: skip
     pix, sparse = tmp_path / "pixel", tmp_path / "sparse"
     assert main([*common, "--reward", "pixel", "--expert-shards", str(expert_shards), "--output", str(pix)]) == 0
-    rows = alignment.analyse(pix, ["pixel"], None, None)
-    assert len(rows) == 1 and rows[0]["reward"] == "pixel" and rows[0]["collected_under"] == "pixel"
-    assert rows[0]["transitions"] == 200 and -1.0 <= rows[0]["spearman_pooled"] <= 1.0
+    rows = alignment.analyse(pix, ["pixel", "random_encoder"], None, None)
+    assert [r["reward"] for r in rows] == ["pixel", "random_encoder"] and rows[0]["collected_under"] == "pixel"
+    assert all(r["model_run"] == "-" for r in rows)  # baselines: no trained run scored them
+    assert all(r["transitions"] == 200 and -1.0 <= r["spearman_pooled"] <= 1.0 for r in rows)
     # The run stored its collected reward (``base``: the pixel reward over HOLD's T, no sparse term here) in the
     # replay; rescoring its frames against the same goal must rank the transitions identically.
     _, data, scores = alignment.load_run(pix, ["pixel"], None, None)
