@@ -8,7 +8,7 @@ One table per slice of the held-out clips (new episodes of trained tasks from ``
 column per model; cells ``voc / voc_other_goal / cross_view_voc / cf_auroc``. The baselines (same clips, same
 resolution in every cell) close each table; ✗ marks a learned number not above the best baseline. Cells named
 ``<name>-s<k>`` are seeds of one configuration: where two or more are present a ``<name> (mean of N seeds)`` row
-follows them (each number the mean over the seeds that have it; ✗ against the same clips' baselines).
+follows them (each number the mean over the seeds, for the models every seed has; ✗ against the same clips' baselines).
 """
 
 from __future__ import annotations
@@ -40,11 +40,12 @@ def cell(models: dict, model: str) -> str:
 
 
 def mean_cell(runs: list[dict]) -> dict:
-    """The seed mean of ``metrics.json`` trees: numbers averaged over the runs that have them, the rest from the
-    first run that has it (the baselines are the same clips in every run, so their mean is their value)."""
+    """The seed mean of ``metrics.json`` trees, over what every run has (a model only some seeds trained is left
+    out); numbers averaged, the rest from the first run (the baselines are the same clips in every run, so their
+    mean is their value)."""
     out: dict = {}
-    for key in dict.fromkeys(k for r in runs for k in r):
-        vals = [r[key] for r in runs if key in r]
+    for key in [k for k in runs[0] if all(k in r for r in runs)]:
+        vals = [r[key] for r in runs]
         if all(isinstance(v, dict) for v in vals):
             out[key] = mean_cell(vals)
         elif all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):

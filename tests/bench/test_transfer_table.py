@@ -13,11 +13,12 @@ def metrics(hold_r_voc: float, pixel_voc: float = 0.7) -> dict:
 
 def test_seed_cells_get_a_mean_row_after_their_last_seed(transfer_table):
     cells = {"a-s0": metrics(0.5), "a-s1": metrics(0.9), "b-s0": metrics(0.2), "c": metrics(0.4)}
+    cells["a-s0"]["by_seen_task_camera"]["seen/corner2"]["hold_c"] = {"voc": 0.3}  # one seed only: not averaged
     out = transfer_table.with_seed_means(cells)
     assert list(out) == ["a-s0", "a-s1", "a (mean of 2 seeds)", "b-s0", "c"]  # one seed: no mean row
     mean = out["a (mean of 2 seeds)"]["by_seen_task_camera"]["seen/corner2"]
     assert mean["hold_r"]["voc"] == pytest.approx(0.7) and mean["pixel"]["voc"] == pytest.approx(0.7)
-    assert mean["hold_r"]["n_clips"] == 3
+    assert mean["hold_r"]["n_clips"] == 3 and "hold_c" not in mean
 
 
 def test_table_marks_the_mean_against_the_baseline(tmp_path):
