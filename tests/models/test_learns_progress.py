@@ -1,6 +1,11 @@
 """The models learn the right thing, not only run: on clips built so that pixel distance fails (progress is a
 small object moving while the global brightness and a distractor change at random), the ranking model orders
-frames better than the pixel baseline and the discriminator tells the true goal's episode from others."""
+frames better than the pixel baseline and the discriminator tells the true goal's episode from others.
+
+Both head pairings are trained. The concat heads may score a frame without its goal (the square's position alone
+gives progress here); relational heads see only frame - goal feature differences, so the goal frame's own random
+brightness and distractor enter every score: on this fixture they order frames less well (about 0.75 at 300 and
+at 600 steps), still far above the pixel distance."""
 
 import numpy as np
 import pytest
@@ -26,9 +31,9 @@ def moving_object_clip(rng: np.random.Generator, row: int) -> np.ndarray:
     return out
 
 
-@pytest.fixture(scope="module")
-def result(tmp_path_factory):
-    root = tmp_path_factory.mktemp("learns")
+@pytest.fixture(scope="module", params=["concat", "relational"])
+def result(request, tmp_path_factory):
+    root = tmp_path_factory.mktemp(f"learns-{request.param}")
     rng = np.random.default_rng(0)
     clips, splits = {}, {}
     for i in range(36):
@@ -37,9 +42,10 @@ def result(tmp_path_factory):
     shards = write_frame_shards(root / "shards", clips, {c: "slide" for c in clips}, splits)
     run_train(TrainConfig(shards=shards, output=root / "run", models=["ranking", "discriminator"], steps=300,
                           val_every=100, resolution=SIZE, groups=16, frames_per_group=6, num_workers=0,
-                          threads=2))  # fmt: skip
-    return evaluate(EvalConfig(run=root / "run", shards=shards, output=root / "out", split="test",
-                               models=["ranking", "discriminator"], counterfactuals=3))["metrics"]["models"]  # fmt: skip
+                          threads=2, pairing=request.param))  # fmt: skip
+    metrics = evaluate(EvalConfig(run=root / "run", shards=shards, output=root / "out", split="test",
+                                  models=["ranking", "discriminator"], counterfactuals=3))["metrics"]["models"]  # fmt: skip
+    return {**metrics, "pairing": request.param}
 
 
 def test_pixel_distance_fails_on_this_fixture(result):
@@ -47,7 +53,7 @@ def test_pixel_distance_fails_on_this_fixture(result):
 
 
 def test_ranking_orders_frames_where_pixel_distance_fails(result):
-    assert result["ranking"]["voc"] > 0.8
+    assert result["ranking"]["voc"] > (0.8 if result["pairing"] == "concat" else 0.7)
     assert result["ranking"]["voc"] > result["pixel"]["voc"] + 0.3
 
 

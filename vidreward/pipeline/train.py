@@ -63,7 +63,8 @@ class TrainConfig:
     finetune: bool = False  # train a pretrained trunk too; default frozen, its features cached beside the shards
     augment: bool = True
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
-    pairing: str = "concat"  # goal-conditioned heads: concat | relational (vidreward.models.base.pair_features)
+    pairing: str = "concat"  # goal-conditioned heads: concat | relational (vidreward.models.base.pair_features);
+    # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
     val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split

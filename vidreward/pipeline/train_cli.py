@@ -35,7 +35,7 @@ def _train(p):
     p.add_argument("--cross-view-prob", type=float, default=0.5,
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
     p.add_argument("--pairing", default=d["pairing"].default, choices=["concat", "relational"],
-                   help="how goal-conditioned heads see a frame and its goal: concat [f(s), f(g), f(s)f(g)] or "
+                   help="how goal-conditioned heads see a frame and its goal: concat [f(s), f(g), f(s)f(g)] (default) or "
                         "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone)")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
     p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
