@@ -62,13 +62,13 @@ def with_seed_means(cells: dict[str, dict]) -> dict[str, dict]:
         m = re.fullmatch(r"(.+)-s(\d+)", name)
         if m:
             groups.setdefault(m.group(1), []).append(name)
+    last = {seeds[-1]: config for config, seeds in groups.items() if len(seeds) > 1}  # mean row goes after it
     out: dict[str, dict] = {}
     for name, c in cells.items():
         out[name] = c
-        m = re.fullmatch(r"(.+)-s(\d+)", name)
-        if m and len(groups[m.group(1)]) > 1 and name == groups[m.group(1)][-1]:
-            seeds = groups[m.group(1)]
-            out[f"{m.group(1)} (mean of {len(seeds)} seeds)"] = mean_cell([cells[n] for n in seeds])
+        if name in last:
+            seeds = groups[last[name]]
+            out[f"{last[name]} (mean of {len(seeds)} seeds)"] = mean_cell([cells[n] for n in seeds])
     return out
 
 

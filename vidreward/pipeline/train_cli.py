@@ -10,6 +10,7 @@ from vidreward.pipeline.cli import _csv, subcommand
 
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
 def _train(p):
+    from vidreward.models.base import PAIRINGS
     from vidreward.models.encoder import ENCODERS
     from vidreward.pipeline.train import DEFAULT_MODELS, TrainConfig
 
@@ -34,7 +35,7 @@ def _train(p):
     p.add_argument("--no-augment", action="store_true")
     p.add_argument("--cross-view-prob", type=float, default=0.5,
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
-    p.add_argument("--pairing", default=d["pairing"].default, choices=["concat", "relational"],
+    p.add_argument("--pairing", default=d["pairing"].default, choices=list(PAIRINGS),
                    help="how goal-conditioned heads see a frame and its goal: concat [f(s), f(g), f(s)f(g)] (default) or "
                         "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone)")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
