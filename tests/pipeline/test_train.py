@@ -136,5 +136,8 @@ def test_relational_pairing_trains_serves_and_refuses_a_mismatched_resume(shards
     assert rm.model.cfg.pairing == "relational"
     hold = rm.reward(np.concatenate([clips["clip08"], clips["clip08"][-1:]]), clips["clip08"][-1])
     assert hold[-1] == 0.0 and (hold <= 0).all()
-    with pytest.raises(ValueError, match="--pairing relational, not concat"):
+    with pytest.raises(ValueError, match=r"trained with --pairing relational \(now concat\); resume with the same"):
         run_train(TrainConfig(output=tmp_path / "run", steps=4, resume=True, **{**base, "pairing": "concat"}))
+    # Any other model-config field too, in one line naming the flags, not as a state_dict shape error.
+    with pytest.raises(ValueError, match=r"trained with --resolution 16 \(now 24\); resume"):
+        run_train(TrainConfig(output=tmp_path / "run", steps=4, resume=True, **{**base, "resolution": 24}))

@@ -96,6 +96,29 @@ class TrainConfig:
         return ModelConfig(encoder=enc, pairing=self.pairing)
 
 
+FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
+
+
+def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
+    """Refuse, in one line naming the flags, to resume a checkpoint whose model config differs from the one the
+    flags give (it would fail as a state_dict shape error, or worse, load and train another model). A config
+    saved before a field existed reads as that field's default. The weights file's location may move."""
+    was = flatten(ModelConfig.from_dict(saved).to_dict())
+    now = flatten(mcfg.to_dict())
+    diff = [k for k in now if k != "encoder.pretrained_path" and was.get(k) != now[k]]
+    if diff:
+        flags = ", ".join(f"--{FLAG_NAMES.get(k.split('.')[-1], k.split('.')[-1]).replace('_', '-')} "
+                          f"{was.get(k)} (now {now[k]})" for k in diff)  # fmt: skip
+        raise ValueError(f"{path} was trained with {flags}; resume with the same flags")
+
+
+def flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
 def split_clips(shards: FrameShards, holdout: list[str], val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
     """Train and validation clip ids, by clip. Held-out labels/tasks are in neither."""
     df = shards.clips
@@ -201,9 +224,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     model = build_model(name, mcfg).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resumed is not None:
-        was = resumed.get("model_config", {}).get("pairing", "concat")
-        if was != mcfg.pairing:
-            raise ValueError(f"{last_path} was trained with --pairing {was}, not {mcfg.pairing}; resume with the same flags")
+        check_resumable(last_path, resumed.get("model_config", {}), mcfg)
         model.load_state_dict(resumed["model"])
         opt.load_state_dict(resumed["optimizer"])
         start, best = resumed["step"], resumed["best"]
