@@ -17,6 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from factories import brightness_clips, write_frame_shards
 
+from vidreward.eval.baselines import BASELINES
 from vidreward.eval.evaluate import EvalConfig, discover_models, evaluate
 
 
@@ -30,8 +31,8 @@ def main() -> None:
         write_frame_shards(root, clips, {c: f"task{i % 5}" for i, c in enumerate(clips)},
                            {c: "validation" for c in clips})  # fmt: skip
     res = {}
-    for name in [*discover_models(a.run), "pixel", "random_encoder"]:
-        models, baselines = ([name], []) if name not in ("pixel", "random_encoder") else ([], [name])
+    for name in [*discover_models(a.run), *BASELINES]:
+        models, baselines = ([name], []) if name not in BASELINES else ([], [name])
         if not models:
             models = [discover_models(a.run)[0]]
         cfg = EvalConfig(run=a.run, shards=root, output=Path("/tmp/unused"), models=models, baselines=baselines)

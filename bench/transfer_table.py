@@ -86,7 +86,8 @@ def main() -> None:
             (a.copy / name).mkdir(parents=True, exist_ok=True)
             shutil.copy(p, a.copy / name / "metrics.json")
     cells = with_seed_means(cells)
-    print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline (pixel, random_encoder) on the same clips.\n")
+    print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline ({', '.join(BASELINE_NAMES)}, where scored) "
+          "on the same clips.\n")
     for title, (group, key) in SLICES.items():
         having = [m for m in cells.values() if key in m.get(group, {})]
         some = max(having, key=lambda m: sum(k in m[group][key].get("pixel", {}) for k in KEYS), default=None)

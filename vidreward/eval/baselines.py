@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from vidreward.models.encoder import ConvEncoder, EncoderConfig, Preprocess
+from vidreward.models.encoder import ConvEncoder, EncoderConfig, Preprocess, build_encoder
 
 
 class PixelDistance:
@@ -26,12 +26,41 @@ class PixelDistance:
         return (-torch.sqrt(((fs - fg) ** 2).mean(1))).numpy().astype(np.float32)
 
 
-class RandomEncoderDistance:
-    """``-||f(s) - f(g)||`` in the features of a randomly initialised encoder of the models' architecture
-    (tells how much of a learned model's score the architecture alone gives)."""
+class FeatureDistance:
+    """``-||f(s) - f(g)||`` in the features ``f`` of a fixed encoder (``features``), trained on nothing of ours.
+    Every frame and every goal is encoded once per call."""
+
+    name = "features"
+    needs_goal = True
+    batch_size = 256
+
+    @torch.no_grad()
+    def encode(self, frames) -> torch.Tensor:
+        x = np.asarray(frames)
+        x = torch.from_numpy(np.ascontiguousarray(x[None] if x.ndim == 3 else x))
+        return torch.cat([self.features(self.pre(x[i : i + self.batch_size])) for i in range(0, len(x), self.batch_size)])
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    @staticmethod
+    def distance(fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
+        return torch.linalg.vector_norm(fs - fg, dim=-1)
+
+    def reward(self, frames, goal) -> np.ndarray:
+        return (-self.distance(self.encode(frames), self.encode(goal))).numpy().astype(np.float32)
+
+    def reward_matrix(self, frames, goals) -> np.ndarray:
+        """(T, H, W, 3) frames x (G, H, W, 3) goals -> (G, T) rewards."""
+        fs, fg = self.encode(frames), self.encode(goals)
+        return (-self.distance(fs[None], fg[:, None])).numpy().astype(np.float32)
+
+
+class RandomEncoderDistance(FeatureDistance):
+    """In the features of a randomly initialised encoder of the models' architecture (tells how much of a learned
+    model's score the architecture alone gives)."""
 
     name = "random_encoder"
-    needs_goal = True
 
     def __init__(self, resolution: int = 64, seed: int = 0):
         cfg = EncoderConfig(resolution=resolution, augment=False)
@@ -39,12 +68,25 @@ class RandomEncoderDistance:
             torch.manual_seed(seed)
             self.pre, self.enc = Preprocess(cfg), ConvEncoder(cfg).eval()
 
-    @torch.no_grad()
-    def reward(self, frames, goal) -> np.ndarray:
-        fs = self.enc(self.pre(torch.from_numpy(np.ascontiguousarray(frames))))
-        g = np.asarray(goal)
-        fg = self.enc(self.pre(torch.from_numpy(np.ascontiguousarray(g[None] if g.ndim == 3 else g))))
-        return (-torch.linalg.vector_norm(fs - fg, dim=-1)).numpy().astype(np.float32)
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        return self.enc(x)
 
 
-BASELINES = {"pixel": PixelDistance, "random_encoder": RandomEncoderDistance}
+class ImageNetDistance(FeatureDistance):
+    """In the frozen ImageNet EfficientNet-Lite0 trunk features (the 2x2 grid of its last feature map, exactly
+    what ``--encoder efficientnet_lite0`` heads start from): the pretrained-representation baseline, so a learned
+    head on those features has to beat the plain distance in them. Frames below ``MIN_SIDE`` pixels are scored
+    upsampled to it (the network's 5x5 kernels need at least that)."""
+
+    name = "imagenet_lite0"
+    MIN_SIDE = 32
+
+    def __init__(self, resolution: int = 64):
+        cfg = EncoderConfig(kind="efficientnet_lite0", resolution=max(resolution, self.MIN_SIDE), augment=False)
+        self.pre, self.enc = Preprocess(cfg), build_encoder(cfg).eval()
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        return self.enc.trunk(x)
+
+
+BASELINES = {"pixel": PixelDistance, "random_encoder": RandomEncoderDistance, "imagenet_lite0": ImageNetDistance}

@@ -206,7 +206,7 @@ def write_report(out: Path, result: dict, argv: list[str] | None = None) -> None
              f"- command: `{cmd}`", "- versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()),
              *[f"- {note}" for note in m.get("notes", [])], "",
              "Each cell: value [95 % bootstrap interval over clips]. ✗: a learned model not better than the best "
-             "baseline (pixel, random_encoder) on the same clips. `cf_auroc*` are paired (each frame under its true "
+             f"baseline ({', '.join(b for b in BASELINE_NAMES if b in m['models'])}) on the same clips. `cf_auroc*` are paired (each frame under its true "
              "goal vs under a counterfactual goal); `voc_other_goal` is VOC with the last frame of another episode "
              "of the same task as the goal, as in RL. Definitions: `vidreward/eval/metrics.py`.", "",
              "## All evaluated clips", "", *table(m["models"]), ""]  # fmt: skip

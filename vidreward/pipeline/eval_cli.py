@@ -14,7 +14,9 @@ def _eval(p):
     p.add_argument("--output", type=Path, required=True)
     p.add_argument("--split", default="val", choices=["val", "test", "all"])
     p.add_argument("--models", type=_csv, default=None, help="model folders of the run (default: all)")
-    p.add_argument("--baselines", type=_csv, default=["pixel", "random_encoder"])
+    p.add_argument("--baselines", type=_csv, default=None,
+                   help="references trained on nothing of ours, scored like the models (default: all of "
+                   "vidreward.eval.baselines: pixel, random_encoder, imagenet_lite0)")
     p.add_argument("--clips", type=int, default=None, help="evaluate at most N clips")
     p.add_argument("--counterfactuals", type=int, default=3, help="K goals of each kind per clip")
     p.add_argument("--seed", type=int, default=0)
@@ -30,7 +32,7 @@ def _eval(p):
         from vidreward.pipeline.cli import _check_writable
 
         cfg = EvalConfig(run=a.run, shards=a.shards, output=a.output, split=a.split, models=a.models,
-                         baselines=a.baselines, clips=a.clips, counterfactuals=a.counterfactuals, seed=a.seed,
+                         **({} if a.baselines is None else {"baselines": a.baselines}), clips=a.clips, counterfactuals=a.counterfactuals, seed=a.seed,
                          holdout_labels=a.holdout_labels, device=a.device, rrd_clips=a.rrd_clips)  # fmt: skip
         _check_writable(cfg.output)
         result = evaluate(cfg)
