@@ -72,6 +72,13 @@ def with_seed_means(cells: dict[str, dict]) -> dict[str, dict]:
     return out
 
 
+def with_baselines(ms: dict, base: dict) -> dict:
+    """The baselines of ``base`` (a slice's fullest eval) that ``ms`` lacks, where both scored the same clips:
+    baselines are deterministic, so every cell is marked against the same references."""
+    n = lambda d: next((v.get("n_clips") for v in d.values()), None)
+    return {b: base[b] for b in BASELINE_NAMES if b in base and b not in ms and n(ms) == n(base)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("root", type=Path)
@@ -86,8 +93,8 @@ def main() -> None:
             (a.copy / name).mkdir(parents=True, exist_ok=True)
             shutil.copy(p, a.copy / name / "metrics.json")
     cells = with_seed_means(cells)
-    print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline ({', '.join(BASELINE_NAMES)}, where scored) "
-          "on the same clips.\n")
+    print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline ({', '.join(BASELINE_NAMES)}) on the same "
+          "clips (a baseline a cell's eval did not score is taken from the slice's baseline rows below).\n")
     for title, (group, key) in SLICES.items():
         having = [m for m in cells.values() if key in m.get(group, {})]
         some = max(having, key=lambda m: sum(k in m[group][key].get("pixel", {}) for k in KEYS), default=None)
@@ -97,11 +104,12 @@ def main() -> None:
         print(f"**{title}** ({n} clips)\n")
         print("| cell | " + " | ".join(MODELS) + " |")
         print("|---" * (len(MODELS) + 1) + "|")
+        base = some[group][key]
         for name, m in cells.items():
             ms = m.get(group, {}).get(key)
             if ms:
+                ms = {**with_baselines(ms, base), **ms}
                 print(f"| {name} | " + " | ".join(cell(ms, x) for x in MODELS) + " |")
-        base = some[group][key]
         for b in BASELINE_NAMES:
             if b in base:
                 vals = " / ".join("–" if base[b].get(k) is None else f"{base[b][k]:.2f}" for k in KEYS)

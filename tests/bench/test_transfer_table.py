@@ -30,3 +30,15 @@ def test_table_marks_the_mean_against_the_baseline(tmp_path):
     row = next(line for line in out.splitlines() if line.startswith("| a (mean of 2 seeds)"))
     assert "| – / – / – / – | 0.65✗ / – / – / – |" in row  # ranking absent; hold_r 0.65 not above pixel 0.70
     assert "| a-s1 | – / – / – / – | 0.80 / – / – / – |" in out
+
+
+def test_a_cell_without_a_baseline_is_marked_against_the_slices_baseline_row(tmp_path):
+    full = metrics(0.75)
+    full["by_seen_task_camera"]["seen/corner2"]["imagenet_lite0"] = {"voc": 0.8, "n_clips": 3}
+    for name, m in [("new", full), ("old", metrics(0.78))]:  # "old" was evaluated before imagenet_lite0 existed
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "metrics.json").write_text(json.dumps(m))
+    out = subprocess.run([sys.executable, str(REPO / "bench" / "transfer_table.py"), str(tmp_path)],
+                         capture_output=True, text=True, check=True).stdout  # fmt: skip
+    assert "| old | – / – / – / – | 0.78✗ / – / – / – |" in out  # above pixel 0.70, not above imagenet's 0.80
+    assert "| *imagenet_lite0* | 0.80 / – / – / – |" in out
