@@ -204,7 +204,7 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
     half = [x for x in shared if x >= shared[-1] / 2]
     above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)
     a, b = rows[(task, reward)], rows[(task, against)]
-    if min(a["n_seeds"], b["n_seeds"]) < 2:
+    if min(curves[(task, reward)][3], curves[(task, against)][3]) < 2:  # runs behind each interval (all: pooled)
         return ("yes" if above else "no"), "— (1 seed)"
     apart = "above" if a["ci_lo"] > b["ci_hi"] else "below" if a["ci_hi"] < b["ci_lo"] else "overlap"
     return ("yes" if above else "no"), apart

@@ -70,3 +70,17 @@ def test_stratified_bootstrap_matches_rliable_per_resample(bench_rl):
     stats = [bench_rl.iqm(np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task])) for _ in range(200)]
     expected = (np.percentile(stats, 2.5), np.percentile(stats, 97.5))
     assert bench_rl.stratified_bootstrap_ci(per_task, reps=200, seed=3) == pytest.approx(expected)
+
+
+def test_pooled_rows_compare_intervals_when_one_task_has_a_single_seed(tmp_path, bench_rl):
+    for seed in range(3):
+        write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0])
+        write_run(tmp_path, "a-v3", "hold_r", seed, [0, 0.5, 0.8, 0.9, 1.0])
+    write_run(tmp_path, "b-v3", "sparse", 0, [0, 0, 0, 0, 0])  # one seed each on the second task
+    write_run(tmp_path, "b-v3", "hold_r", 0, [0, 0, 1.0, 1.0, 1.0])
+    bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
+    table = (tmp_path / "summary.md").read_text().splitlines()
+    b_row = next(x for x in table if x.startswith("| b-v3 | hold_r |"))
+    assert b_row.endswith("| — (1 seed) |")  # one run per interval: not compared
+    all_row = next(x for x in table if x.startswith("| all | hold_r |"))
+    assert "≥ 1 per task, 4 runs" in all_row and all_row.endswith("| yes | above |")  # 4 pooled runs vs 4
