@@ -1,11 +1,11 @@
-"""The untrained reference rewards: a feature distance encodes each frame and goal once and scores like
+"""The untrained reference rewards: every distance encodes each frame and goal once and scores like
 per-pair calls; the ImageNet one is EfficientNet-Lite0's frozen trunk, loaded offline from its wheel."""
 
 import numpy as np
 import pytest
 import torch
 
-from vidreward.eval.baselines import BASELINES, ImageNetDistance, RandomEncoderDistance
+from vidreward.eval.baselines import BASELINES, ImageNetDistance, PixelDistance, RandomEncoderDistance
 from vidreward.models.encoder import EncoderConfig, Preprocess, build_encoder
 
 
@@ -15,7 +15,7 @@ def frames():
     return rng.integers(0, 256, (6, 32, 32, 3), dtype=np.uint8), rng.integers(0, 256, (3, 32, 32, 3), dtype=np.uint8)
 
 
-@pytest.mark.parametrize("cls", [RandomEncoderDistance, ImageNetDistance])
+@pytest.mark.parametrize("cls", [PixelDistance, RandomEncoderDistance, ImageNetDistance])
 def test_reward_matrix_is_every_frame_against_every_goal(cls, frames):
     fr, goals = frames
     b = cls(resolution=32)

@@ -8,24 +8,6 @@ import torch
 from vidreward.models.encoder import ConvEncoder, EncoderConfig, Preprocess, build_encoder
 
 
-class PixelDistance:
-    """``-||s - g||`` on frames resized to ``resolution`` and normalised as the conv encoder's input ([-1, 1]),
-    per pixel (RMS)."""
-
-    name = "pixel"
-    needs_goal = True
-
-    def __init__(self, resolution: int = 64):
-        self.pre = Preprocess(EncoderConfig(resolution=resolution, augment=False))
-
-    @torch.no_grad()
-    def reward(self, frames, goal) -> np.ndarray:
-        fs = self.pre(torch.from_numpy(np.ascontiguousarray(frames))).flatten(1)
-        g = np.asarray(goal)
-        fg = self.pre(torch.from_numpy(np.ascontiguousarray(g[None] if g.ndim == 3 else g))).flatten(1)
-        return (-torch.sqrt(((fs - fg) ** 2).mean(1))).numpy().astype(np.float32)
-
-
 class FeatureDistance:
     """``-||f(s) - f(g)||`` in the features ``f`` of a fixed encoder (``features``), trained on nothing of ours.
     Every frame and every goal is encoded once per call."""
@@ -54,6 +36,23 @@ class FeatureDistance:
         """(T, H, W, 3) frames x (G, H, W, 3) goals -> (G, T) rewards."""
         fs, fg = self.encode(frames), self.encode(goals)
         return (-self.distance(fs[None], fg[:, None])).numpy().astype(np.float32)
+
+
+class PixelDistance(FeatureDistance):
+    """``-||s - g||`` on frames resized to ``resolution`` and normalised as the conv encoder's input ([-1, 1]),
+    per pixel (RMS)."""
+
+    name = "pixel"
+
+    def __init__(self, resolution: int = 64):
+        self.pre = Preprocess(EncoderConfig(resolution=resolution, augment=False))
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        return x.flatten(1)
+
+    @staticmethod
+    def distance(fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
+        return torch.sqrt(((fs - fg) ** 2).mean(-1))
 
 
 class RandomEncoderDistance(FeatureDistance):
