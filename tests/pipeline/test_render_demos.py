@@ -160,6 +160,45 @@ def test_appearance_changes_the_scene_not_the_state():
     np.testing.assert_array_equal(plain, again)  # relative to the scene's own look, so reversible
 
 
+def test_hand_views_move_with_the_hand(tmp_path):
+    """A hand-carried view renders what a world-fixed free camera at the hand's current position renders, so it
+    follows the end effector; ``--hand-views`` clips are labelled camera "hand" and sampled inside their ranges."""
+    from dataclasses import replace
+
+    from vidreward.datasets.metaworld_render import HAND_VIEW_RANGES, FrameRenderer, View, expert_policy, make_env
+
+    env = make_env("reach-v3", 0)
+    obs, _ = env.reset(seed=0)
+    r = FrameRenderer(env, 32, 32)
+    policy = expert_policy("reach-v3")
+    hand = View(azimuth=90, elevation=-35, distance=0.3, lookat=(0.0, 0.05, -0.03), track="hand")
+    try:
+        first = r.render(hand)
+        start = env.unwrapped.data.body("hand").xpos.copy()
+        for _ in range(40):
+            obs, *_ = env.step(np.clip(policy.get_action(obs), -1, 1))
+        moved = env.unwrapped.data.body("hand").xpos.copy()
+        later = r.render(hand)
+        fixed = replace(hand, lookat=tuple(np.asarray(hand.lookat) + moved), track="world")
+        np.testing.assert_array_equal(later, r.render(fixed))
+        stale = replace(hand, lookat=tuple(np.asarray(hand.lookat) + start), track="world")
+        assert np.linalg.norm(moved - start) > 0.05
+        assert np.abs(later.astype(int) - r.render(stale).astype(int)).mean() > 3
+        assert np.abs(first.astype(int) - later.astype(int)).mean() > 3
+    finally:
+        r.close()
+    out = tmp_path / "d"
+    run_render(RenderConfig(output=out, tasks=["reach-v3"], episodes=1, cameras=[], hand_views=2, fps=10, size=32,
+                            val_fraction=0.0))  # fmt: skip
+    entries = json.loads((out / "labels" / "train.json").read_text())
+    assert [e["view"] for e in entries] == ["h0", "h1"] and {e["camera"] for e in entries} == {"hand"}
+    for e in entries:
+        p = e["view_params"]
+        assert p["track"] == "hand" and HAND_VIEW_RANGES["distance"][0] <= p["distance"] <= HAND_VIEW_RANGES["distance"][1]
+        for value, (lo, hi) in zip(p["lookat"], HAND_VIEW_RANGES["lookat_offset"]):
+            assert lo <= value <= hi
+
+
 def test_render_flag_errors(tmp_path):
     import pytest
 

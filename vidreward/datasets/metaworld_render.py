@@ -112,14 +112,27 @@ VIEW_RANGES = {
 }
 
 
+# Hand-carried views: a free camera that follows the end effector, like a head- or wrist-mounted camera
+# (egocentric video, robot wrist cameras): close to the hand, behind it and looking over it into the
+# workspace. ``lookat`` is an offset from the hand's position; the camera keeps its world orientation.
+HAND_VIEW_RANGES = {
+    "azimuth": (20.0, 160.0),  # deg around +y (90: looking away from the robot base over the hand)
+    "elevation": (-50.0, -20.0),  # deg below the horizon (steeper views from behind look into the arm)
+    "distance": (0.2, 0.45),  # m from the look-at point
+    "lookat_offset": ((-0.05, 0.05), (0.0, 0.12), (-0.08, 0.0)),  # m per axis from the hand (ahead and below it)
+}
+
+
 @dataclass(frozen=True)
 class View:
-    """A free camera looking at ``lookat`` from ``distance`` m, at ``azimuth`` / ``elevation`` degrees."""
+    """A free camera looking at ``lookat`` from ``distance`` m, at ``azimuth`` / ``elevation`` degrees;
+    with ``track="hand"`` ``lookat`` is an offset from the end effector, so the camera moves with the hand."""
 
     azimuth: float
     elevation: float
     distance: float
     lookat: tuple[float, float, float] = VIEW_LOOKAT
+    track: str = "world"
 
     @staticmethod
     def sample(rng: np.random.Generator) -> View:
@@ -132,6 +145,14 @@ class View:
         el, dist = rng.uniform(*r["elevation"]), rng.uniform(*r["distance"])
         look = np.asarray(VIEW_LOOKAT) + rng.uniform(-1, 1, 3) * r["lookat_shift"]
         return View(float(az % 360.0), float(el), float(dist), tuple(float(v) for v in look))
+
+    @staticmethod
+    def sample_hand(rng: np.random.Generator) -> View:
+        """A hand-carried viewpoint drawn uniformly from ``HAND_VIEW_RANGES``."""
+        r = HAND_VIEW_RANGES
+        az, el, dist = rng.uniform(*r["azimuth"]), rng.uniform(*r["elevation"]), rng.uniform(*r["distance"])
+        offset = tuple(float(rng.uniform(lo, hi)) for lo, hi in r["lookat_offset"])
+        return View(float(az), float(el), float(dist), offset, track="hand")
 
 
 # Appearance randomisation: texture tints (floor, table, walls) and light intensity / direction.
@@ -225,7 +246,10 @@ class FrameRenderer:
     def render_view(self, view: View) -> np.ndarray:
         """(H, W, 3) uint8 RGB from a free camera (``View``)."""
         cam = self._free
-        cam.lookat[:], cam.azimuth, cam.elevation, cam.distance = view.lookat, view.azimuth, view.elevation, view.distance
+        lookat = np.asarray(view.lookat)
+        if view.track == "hand":
+            lookat = lookat + self.env.data.body("hand").xpos
+        cam.lookat[:], cam.azimuth, cam.elevation, cam.distance = lookat, view.azimuth, view.elevation, view.distance
         self.renderer.update_scene(self.env.data, camera=cam)
         return self.renderer.render().copy()
 

@@ -88,6 +88,8 @@ class RenderConfig:
     # (a validation or test split of two episodes per task still has a same-pose pair)
     views: int = 0  # V > 0: also V random free-camera views per episode (``camera`` "random"; VIEW_RANGES), drawn
     # per pose group like the jittered poses, all rendered from the one simulation
+    hand_views: int = 0  # H > 0: also H random hand-carried views per episode (``camera`` "hand";
+    # HAND_VIEW_RANGES): cameras that move with the end effector, as egocentric and wrist cameras do
     appearance: bool = False  # randomise texture tints and lights per pose group (APPEARANCE_RANGES)
     fps: float = CONTROL_HZ  # video frame rate: a frame every CONTROL_HZ / fps control steps (80 Hz control)
     size: int = 128  # rendered frame size (square)
@@ -128,10 +130,10 @@ class RenderConfig:
             raise ValueError(f"--speed-range must satisfy 0.05 <= lo <= hi <= 1, got {lo},{hi}")
         if not 0.0 <= self.pause_prob < 0.5:
             raise ValueError(f"--pause-prob must be in [0, 0.5), got {self.pause_prob}")
-        if self.views < 0:
-            raise ValueError(f"--views must be >= 0, got {self.views}")
-        if not self.cameras and not self.views:
-            raise ValueError("nothing to render: give --cameras or --views")
+        if self.views < 0 or self.hand_views < 0:
+            raise ValueError(f"--views and --hand-views must be >= 0, got {self.views} and {self.hand_views}")
+        if not self.cameras and not self.views and not self.hand_views:
+            raise ValueError("nothing to render: give --cameras, --views or --hand-views")
         if self.fps <= 0 or abs(CONTROL_HZ / self.fps - round(CONTROL_HZ / self.fps)) > 1e-6:
             raise ValueError(f"--fps must divide the {CONTROL_HZ:g} Hz control rate (80, 40, 20, 16, 10, ...), got {self.fps}")
         if self.tail_steps < CONTROL_HZ / self.fps:
@@ -171,16 +173,26 @@ def pose_group(cfg: RenderConfig, episode: int, episode_seed_: int) -> tuple[str
 
 def episode_views(cfg: RenderConfig, episode: int, episode_seed_: int) -> dict[str, tuple[str, str | View]]:
     """``{clip suffix: (pose id, camera)}`` for every view of ``episode``: the named cameras (jittered as
-    ``camera_pose`` says) then ``cfg.views`` random free-camera views of the episode's pose group."""
+    ``camera_pose`` says), then ``cfg.views`` random free-camera views and ``cfg.hand_views`` hand-carried
+    views of the episode's pose group."""
     group, gseed = pose_group(cfg, episode, episode_seed_)
     views = {c: (camera_pose(cfg, c, episode, episode_seed_)[0], c) for c in cfg.cameras}
     for j in range(cfg.views):
         views[f"v{j}"] = (f"random/{group}v{j}", View.sample(np.random.default_rng([*gseed, j])))
+    for j in range(cfg.hand_views):
+        views[f"h{j}"] = (f"hand/{group}h{j}", View.sample_hand(np.random.default_rng([*gseed, 31, j])))
     return views
 
 
 def view_names(cfg: RenderConfig) -> list[str]:
-    return [*cfg.cameras, *(f"v{j}" for j in range(cfg.views))]
+    return [*cfg.cameras, *(f"v{j}" for j in range(cfg.views)), *(f"h{j}" for j in range(cfg.hand_views))]
+
+
+def camera_label(cam: str | View) -> str:
+    """The ``camera`` label of a clip: the named camera, "random" for a free view, "hand" for a hand-carried one."""
+    if isinstance(cam, View):
+        return "hand" if cam.track == "hand" else "random"
+    return cam
 
 
 def episode_appearance(cfg: RenderConfig, episode: int, episode_seed_: int) -> tuple[str, Appearance]:
@@ -307,7 +319,7 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         entries.append({**extra,
             "id": vid, "label": label, "template": template, "placeholders": placeholders,
             "speed": round(speed, 4), "class": task, "source_video": f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}",
-            "task": task, "camera": "random" if isinstance(cam, View) else cam, "view": c, "pose": pose,
+            "task": task, "camera": camera_label(cam), "view": c, "pose": pose,
             "appearance": look_id, "seed": seed, "episode": episode, "jitter": cfg.camera_jitter,
         })  # fmt: skip
     record = {"task": task, "episode": episode, "seed": seed, "steps": len(actions), "success_at": success_at,
