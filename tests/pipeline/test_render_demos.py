@@ -165,6 +165,8 @@ def test_hand_views_move_with_the_hand(tmp_path):
     follows the end effector; ``--hand-views`` clips are labelled camera "hand" and sampled inside their ranges."""
     from dataclasses import replace
 
+    import pytest
+
     from vidreward.datasets.metaworld_render import HAND_VIEW_RANGES, FrameRenderer, View, expert_policy, make_env
 
     env = make_env("reach-v3", 0)
@@ -187,6 +189,8 @@ def test_hand_views_move_with_the_hand(tmp_path):
         assert np.abs(first.astype(int) - later.astype(int)).mean() > 3
     finally:
         r.close()
+    with pytest.raises(ValueError, match="track must be 'world' or 'hand'"):
+        View(azimuth=90, elevation=-35, distance=0.3, track="wrist")
     out = tmp_path / "d"
     run_render(RenderConfig(output=out, tasks=["reach-v3"], episodes=1, cameras=[], hand_views=2, fps=10, size=32,
                             val_fraction=0.0))  # fmt: skip

@@ -134,6 +134,10 @@ class View:
     lookat: tuple[float, float, float] = VIEW_LOOKAT
     track: str = "world"
 
+    def __post_init__(self) -> None:
+        if self.track not in ("world", "hand"):
+            raise ValueError(f"View track must be 'world' or 'hand', got {self.track!r}")
+
     @staticmethod
     def sample(rng: np.random.Generator) -> View:
         """A viewpoint drawn uniformly from ``VIEW_RANGES`` (the excluded azimuth band removed)."""

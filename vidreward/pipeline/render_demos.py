@@ -185,7 +185,8 @@ def episode_views(cfg: RenderConfig, episode: int, episode_seed_: int) -> dict[s
 
 
 def view_names(cfg: RenderConfig) -> list[str]:
-    return [*cfg.cameras, *(f"v{j}" for j in range(cfg.views)), *(f"h{j}" for j in range(cfg.hand_views))]
+    """The clip suffixes of every episode's views, in ``episode_views`` order (the same for every episode)."""
+    return list(episode_views(cfg, 0, 0))
 
 
 def camera_label(cam: str | View) -> str:
