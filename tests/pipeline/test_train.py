@@ -141,3 +141,6 @@ def test_relational_pairing_trains_serves_and_refuses_a_mismatched_resume(shards
     # Any other model-config field too, in one line naming the flags, not as a state_dict shape error.
     with pytest.raises(ValueError, match=r"trained with --resolution 16 \(now 24\); resume"):
         run_train(TrainConfig(output=tmp_path / "run", steps=4, resume=True, **{**base, "resolution": 24}))
+    # A boolean field names the switch a user types, not a flag that does not exist (`--augment`).
+    with pytest.raises(ValueError, match=r"trained with --no-augment not given \(now given\); resume"):
+        run_train(TrainConfig(output=tmp_path / "run", steps=4, resume=True, **{**base, "augment": False}))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from vidreward.eval.baselines import BASELINES
 from vidreward.pipeline.cli import _csv, subcommand
 
 
@@ -15,8 +16,7 @@ def _eval(p):
     p.add_argument("--split", default="val", choices=["val", "test", "all"])
     p.add_argument("--models", type=_csv, default=None, help="model folders of the run (default: all)")
     p.add_argument("--baselines", type=_csv, default=None,
-                   help="references trained on nothing of ours, scored like the models (default: all of "
-                   "vidreward.eval.baselines: pixel, random_encoder, imagenet_lite0)")
+                   help=f"references trained on nothing of ours, scored like the models (default: all: {', '.join(BASELINES)})")
     p.add_argument("--clips", type=int, default=None, help="evaluate at most N clips")
     p.add_argument("--counterfactuals", type=int, default=3, help="K goals of each kind per clip")
     p.add_argument("--seed", type=int, default=0)

@@ -97,6 +97,16 @@ class TrainConfig:
 
 
 FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
+SWITCHES = {"augment": ("--no-augment", False), "finetune": ("--finetune", True)}  # field: (switch, value it sets)
+
+
+def _flag_change(field: str, was, now) -> str:
+    """How a user would read a changed model-config field: the flag they type, or the switch for booleans."""
+    if field in SWITCHES:
+        switch, on = SWITCHES[field]
+        given = lambda v: "given" if v == on else "not given"
+        return f"{switch} {given(was)} (now {given(now)})"
+    return f"--{FLAG_NAMES.get(field, field).replace('_', '-')} {was} (now {now})"
 
 
 def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
@@ -107,8 +117,7 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
     now = flatten(mcfg.to_dict())
     diff = [k for k in now if k != "encoder.pretrained_path" and was.get(k) != now[k]]
     if diff:
-        flags = ", ".join(f"--{FLAG_NAMES.get(k.split('.')[-1], k.split('.')[-1]).replace('_', '-')} "
-                          f"{was.get(k)} (now {now[k]})" for k in diff)  # fmt: skip
+        flags = ", ".join(_flag_change(k.split(".")[-1], was.get(k), now[k]) for k in diff)
         raise ValueError(f"{path} was trained with {flags}; resume with the same flags")
 
 
