@@ -4,7 +4,8 @@
     .venv/bin/python bench/transfer_table.py docs/results/transfer      # the committed cells
 
 One table per slice of the held-out clips (new episodes of trained tasks from ``corner``; unseen camera
-``corner2``; egocentric ``gripperPOV``; unseen tasks), a row per cell (encoder, training data, objective), a
+``corner2``; egocentric ``gripperPOV``; unseen tasks; hand-carried views of held-out poses where a cell was evaluated
+on them), a row per cell (encoder, training data, objective), a
 column per model; cells ``voc / voc_other_goal / cross_view_voc / cf_auroc``. The baselines (same clips, same
 resolution in every cell) close each table; ✗ marks a learned number not above the best baseline. Cells named
 ``<name>-s<k>`` are seeds of one configuration: where two or more are present a ``<name> (mean of N seeds)`` row
@@ -26,6 +27,7 @@ SLICES = {
     "unseen camera corner2 (trained tasks)": ("by_seen_task_camera", "seen/corner2"),
     "egocentric gripperPOV (trained tasks)": ("by_seen_task_camera", "seen/gripperPOV"),
     "unseen tasks (corner, corner3)": ("by_seen_task", "unseen"),
+    "held-out hand-carried views (trained tasks; `data-hand/shards-eval`)": ("by_seen_task_camera", "seen/hand"),
 }
 KEYS = ("voc", "voc_other_goal", "cross_view_voc", "cf_auroc")
 MODELS = ("ranking", "hold_r", "hold_c", "rank2reward", "discriminator")

@@ -33,9 +33,10 @@ class FeatureDistance:
         return (-self.distance(self.encode(frames), self.encode(goal))).numpy().astype(np.float32)
 
     def reward_matrix(self, frames, goals) -> np.ndarray:
-        """(T, H, W, 3) frames x (G, H, W, 3) goals -> (G, T) rewards."""
+        """(T, H, W, 3) frames x (G, H, W, 3) goals -> (G, T) rewards; a goal at a time, so the memory is one
+        (T, D) difference, not (G, T, D) (D: 12,288 pixel values at 64x64)."""
         fs, fg = self.encode(frames), self.encode(goals)
-        return (-self.distance(fs[None], fg[:, None])).numpy().astype(np.float32)
+        return (-torch.stack([self.distance(fs, g[None]) for g in fg])).numpy().astype(np.float32)
 
 
 class PixelDistance(FeatureDistance):
