@@ -99,7 +99,11 @@ def main() -> None:
           "clips (a baseline a cell's eval did not score is taken from the slice's baseline rows below).\n")
     for title, (group, key) in SLICES.items():
         having = [m for m in cells.values() if key in m.get(group, {})]
-        some = max(having, key=lambda m: sum(k in m[group][key].get("pixel", {}) for k in KEYS), default=None)
+        # The slice's fullest eval: most baselines scored, then most metrics (ties would otherwise go to whichever
+        # cell sorts first, and a cell scored without `imagenet_lite0` would drop that reference from the table).
+        fullness = lambda m: (sum(b in m[group][key] for b in BASELINE_NAMES),
+                              sum(k in m[group][key].get("pixel", {}) for k in KEYS))  # fmt: skip
+        some = max(having, key=fullness, default=None)
         if some is None:
             continue
         n = next(iter(some[group][key].values()))["n_clips"]
