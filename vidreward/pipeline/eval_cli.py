@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vidreward.eval.baselines import BASELINES
 from vidreward.pipeline.cli import _csv, subcommand
 
 
 @subcommand("eval", "evaluate reward models: true-goal vs counterfactual-goal curves, metrics, Rerun, report")
 def _eval(p):
+    from vidreward.eval.baselines import BASELINES
+
     p.add_argument("--run", type=Path, required=True, help="a `vidreward train` run folder")
     p.add_argument("--shards", type=Path, required=True, help="frame shards to evaluate on")
     p.add_argument("--output", type=Path, required=True)
