@@ -12,6 +12,7 @@ DEMO_TASKS ?= reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,butto
 HOLDOUT_TASKS ?= window-open-v3,faucet-close-v3
 EPISODES ?= 24
 TRAIN_STEPS ?= 3000
+MODEL_STEPS ?= ranking=6000
 TRAIN_FLAGS ?=
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -30,13 +31,13 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 setup: .venv/.deps-stamp
 
 # --- data: Meta-World expert clips in the SSv2 layout, then 10 fps frame shards ---------------------
-# Slower, varied demonstrators (clips of about 1-6 s at 10 fps), two jittered named cameras and two random views
-# per episode rendered from one simulation, appearance randomised; 12 pose groups, each shared by 2 episodes of
-# every task (pose-matched negatives). corner2 and gripperPOV are never trained on.
+# Slower, varied demonstrators (clips of about 1-6 s at 10 fps), two jittered named cameras, two random views and
+# one hand-carried camera per episode rendered from one simulation, appearance randomised; 12 pose groups, each
+# shared by 2 episodes of every task (pose-matched negatives). corner2 and gripperPOV are never trained on.
 TIME_FLAGS := --fps 10 --speed-range 0.2,0.5 --pause-prob 0.03
 $(DATA)/demos/labels/train.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 --views 2 \
-		--appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 $(TIME_FLAGS) --size 128 \
+		--hand-views 1 --appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 $(TIME_FLAGS) --size 128 \
 		--val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
 
 # Held-out clips never trained on nor selected on (all in test.json): new episodes from the canonical corner
@@ -48,17 +49,27 @@ $(DATA)/demos-eval/labels/test.json: | setup
 	$(VR) render-demos --tasks $(HOLDOUT_TASKS) --episodes 4 --seed 1 --cameras corner,corner3 $(TIME_FLAGS) \
 		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
 
+# Held-out hand-carried views: the trained tasks' held-out episodes (seed 1) from `corner` and one fresh hand pose
+# each (hand poses never trained on).
+$(DATA)/demos-hand-eval/labels/test.json: | setup
+	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes 3 --seed 1 --cameras corner --hand-views 1 $(TIME_FLAGS) \
+		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-hand-eval
+
 $(DATA)/shards/manifest.parquet: $(DATA)/demos/labels/train.json
 	$(VR) shards --source ssv2 --input $(DATA)/demos --output $(DATA)/shards --size 64 --workers $(WORKERS)
 
 $(DATA)/shards-eval/manifest.parquet: $(DATA)/demos-eval/labels/test.json
 	$(VR) shards --source ssv2 --input $(DATA)/demos-eval --output $(DATA)/shards-eval --size 64 --workers $(WORKERS)
 
-shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet
+$(DATA)/shards-hand-eval/manifest.parquet: $(DATA)/demos-hand-eval/labels/test.json
+	$(VR) shards --source ssv2 --input $(DATA)/demos-hand-eval --output $(DATA)/shards-hand-eval --size 64 --workers $(WORKERS)
+
+shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet $(DATA)/shards-hand-eval/manifest.parquet
 
 # --- reward models -------------------------------------------------------------------------------
 $(RUN)/done: $(DATA)/shards/manifest.parquet
-	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(TRAIN_FLAGS) --resume
+	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(if $(MODEL_STEPS),--model-steps $(MODEL_STEPS)) \
+		$(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done
@@ -72,7 +83,11 @@ $(RUN)/eval/metrics.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
 $(RUN)/eval-test/metrics.json: $(RUN)/done
 	$(VR) eval --run $(RUN) --shards $(DATA)/shards --split test --output $(RUN)/eval-test
 
-eval: $(RUN)/eval/metrics.json $(RUN)/eval-test/metrics.json
+# The held-out hand-carried views.
+$(RUN)/eval-hand/metrics.json: $(RUN)/done $(DATA)/shards-hand-eval/manifest.parquet
+	$(VR) eval --run $(RUN) --shards $(DATA)/shards-hand-eval --split test --output $(RUN)/eval-hand
+
+eval: $(RUN)/eval/metrics.json $(RUN)/eval-test/metrics.json $(RUN)/eval-hand/metrics.json
 
 demo: shards train eval
 	@echo "report:          $(RUN)/eval/report.md"

@@ -67,6 +67,24 @@ def test_all_models_serve_through_load_reward(shards, tmp_path):
         load_reward(tmp_path / "nothing")
 
 
+def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path):
+    root, _ = shards
+    base = dict(shards=root, val_every=2, **TINY)
+    run_train(TrainConfig(output=tmp_path / "mixed", models=["ranking", "hold_r"], steps=4,
+                          model_steps={"ranking": 6}, **base))  # fmt: skip
+    assert [r["step"] for r in rows(tmp_path / "mixed" / "ranking" / "metrics.csv")] == ["2", "4", "6"]
+    assert [r["step"] for r in rows(tmp_path / "mixed" / "hold_r" / "metrics.csv")] == ["2", "4"]
+    run_train(TrainConfig(output=tmp_path / "alone", models=["ranking"], steps=6, **base))  # the same model, same budget
+    mixed, alone = rows(tmp_path / "mixed" / "ranking" / "metrics.csv"), rows(tmp_path / "alone" / "ranking" / "metrics.csv")
+    assert [float(r["train/loss"]) for r in mixed] == pytest.approx([float(r["train/loss"]) for r in alone], rel=1e-5)
+    with pytest.raises(ValueError, match="--model-steps names rankin;"):
+        TrainConfig(shards=root, output=tmp_path / "x", model_steps={"rankin": 6})
+    from vidreward.pipeline.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["train", "--shards", str(root), "--output", str(tmp_path / "y"), "--model-steps", "ranking:6"])
+
+
 def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path):
     root, _ = shards
     base = dict(shards=root, models=["hold_r"], val_every=5, **TINY)

@@ -48,6 +48,7 @@ class TrainConfig:
     output: Path  # run folder; one sub-folder per model
     models: list[str] = field(default_factory=lambda: list(DEFAULT_MODELS))
     steps: int = 1500  # optimiser steps per model
+    model_steps: dict[str, int] = field(default_factory=dict)  # per-model overrides of steps, e.g. {"ranking": 6000}
     groups: int = 16  # clips per batch (partner pairs); frames per batch = groups * frames_per_group
     frames_per_group: int = 8
     lr: float = 3e-4
@@ -80,6 +81,11 @@ class TrainConfig:
             raise ValueError(f"unknown model(s) {', '.join(bad)}; choose from {', '.join(known)}")
         if self.steps < 1:
             raise ValueError(f"--steps must be positive, got {self.steps}")
+        odd = [m for m in self.model_steps if m not in known]
+        if odd:
+            raise ValueError(f"--model-steps names {', '.join(odd)}; choose from {', '.join(known)}")
+        if any(n < 1 for n in self.model_steps.values()):
+            raise ValueError(f"--model-steps must be positive, got {self.model_steps}")
         if self.resume and self.force:
             raise ValueError("--resume and --force exclude each other")
         if self.device.startswith("cuda") and not torch.cuda.is_available():
@@ -88,6 +94,9 @@ class TrainConfig:
             raise ValueError("--val-every must be positive")
         if not 0.0 <= self.cross_view_prob <= 1.0:
             raise ValueError(f"--cross-view-prob must be in [0, 1], got {self.cross_view_prob}")
+
+    def steps_for(self, model: str) -> int:
+        return self.model_steps.get(model, self.steps)
 
     def model_config(self) -> ModelConfig:
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
@@ -216,7 +225,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     device = cfg.device
     if device == "cuda" and world > 1:
         device = f"cuda:{local_rank}"
-    out = cfg.output / name
+    out, steps = cfg.output / name, cfg.steps_for(name)
     last_path, best_path = out / "last.pt", out / "best.pt"
     start, best, resumed = 0, -math.inf, None
     if out.exists() and any(out.iterdir()) and not cfg.force:
@@ -237,7 +246,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         model.load_state_dict(resumed["model"])
         opt.load_state_dict(resumed["optimizer"])
         start, best = resumed["step"], resumed["best"]
-        if start >= cfg.steps:
+        if start >= steps:
             log.info("%s: already trained %d steps", name, start)
             return {"model": name, "step": start, "best": best}
     if model.encoder.frozen:  # heads train on the cached features of every frame (computed once per shards)
@@ -272,7 +281,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         os.replace(tmp, path)
 
     model.train()
-    bar = tqdm(total=cfg.steps, initial=start, desc=f"train {name}", unit="step", disable=rank != 0, dynamic_ncols=True)
+    bar = tqdm(total=steps, initial=start, desc=f"train {name}", unit="step", disable=rank != 0, dynamic_ncols=True)
     t0, running, step = time.time(), [], start
     val_key = "val/voc" if model.val_metric == "voc" else "val/auroc"
     for batch in loader:
@@ -290,7 +299,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         opt.step()
         running.append(loss.item())
         bar.update(1)
-        if rank == 0 and (step % cfg.val_every == 0 or step == cfg.steps):
+        if rank == 0 and (step % cfg.val_every == 0 or step == steps):
             row = {"step": step, "train/loss": float(np.mean(running)), "time_s": round(time.time() - t0, 2),
                    **{f"train/{k}": float(v) for k, v in m.items()}, val_key: float("nan")}  # fmt: skip
             running = []
@@ -303,7 +312,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
             metrics.write(row)
             save(last_path, step)
             bar.set_postfix(loss=f"{row['train/loss']:.3f}", **{val_key.split("/")[1]: f"{row[val_key]:.3f}"})
-        if step >= cfg.steps:
+        if step >= steps:
             break
     bar.close()
     if model.feature_cache is not None:

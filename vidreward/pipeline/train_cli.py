@@ -2,10 +2,22 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
 from vidreward.pipeline.cli import _csv, subcommand
+
+
+def _model_steps(text: str) -> dict[str, int]:
+    """``ranking=6000,hold_r=3000`` -> {"ranking": 6000, "hold_r": 3000}."""
+    out = {}
+    for item in _csv(text):
+        name, sep, n = item.partition("=")
+        if not sep or not n.strip().isdigit():
+            raise argparse.ArgumentTypeError(f"expected MODEL=STEPS, got {item!r}")
+        out[name.strip()] = int(n)
+    return out
 
 
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
@@ -18,7 +30,9 @@ def _train(p):
     p.add_argument("--shards", type=Path, required=True)
     p.add_argument("--output", type=Path, required=True, help="run folder")
     p.add_argument("--models", type=_csv, default=list(DEFAULT_MODELS))
-    p.add_argument("--steps", type=int, default=d["steps"].default)
+    p.add_argument("--steps", type=int, default=d["steps"].default, help="optimiser steps per model")
+    p.add_argument("--model-steps", type=_model_steps, default={}, metavar="MODEL=N,...",
+                   help="per-model overrides of --steps, e.g. ranking=6000")  # fmt: skip
     p.add_argument("--batch-size", type=int, default=None, help="frames per batch (groups x frames-per-group)")
     p.add_argument("--frames-per-group", type=int, default=d["frames_per_group"].default)
     p.add_argument("--lr", type=float, default=d["lr"].default)
@@ -57,7 +71,7 @@ def _train(p):
         if not (a.shards / "manifest.parquet").exists():
             raise UserError(f"no manifest.parquet in {a.shards} (run `vidreward shards` first)")
         cfg = TrainConfig(
-            shards=a.shards, output=a.output, models=a.models, steps=a.steps, groups=groups,
+            shards=a.shards, output=a.output, models=a.models, steps=a.steps, model_steps=a.model_steps, groups=groups,
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
