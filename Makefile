@@ -113,11 +113,17 @@ bench: setup $(RUN)/done
 # First the agent check (our SAC beside stable-baselines3's, dense reward), then the rewards. Tasks need expert
 # clips in the data (goal image, D's positives); faucet-close is one the reward models were never trained on.
 BENCH_RL_TASKS ?= drawer-close-v3,button-press-topdown-v3,faucet-close-v3
+# The committed cells (docs/results/rl) used the reward models and data of the 2026-12-16 `make demo` (before the
+# hand-carried views; kept on the machine that ran them as runs/rl-models-2026-12-16 and data-rl-2026-12-16, passed
+# as BENCH_RL_RUN and BENCH_RL_DATA). Finished cells are skipped, so to benchmark today's `make demo` models move
+# docs/results/rl aside first; otherwise the missing cells would be filled with other models than the rest.
 BENCH_RL_STEPS ?= 30000
-bench-rl: setup $(RUN)/done $(DATA)/shards-eval/manifest.parquet
+BENCH_RL_RUN ?= $(RUN)
+BENCH_RL_DATA ?= $(DATA)
+bench-rl: setup $(BENCH_RL_RUN)/done $(BENCH_RL_DATA)/shards-eval/manifest.parquet
 	$(PY) bench/bench_rl.py agent --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2
 	$(PY) bench/bench_rl.py rewards --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2 \
-		--reward-run $(RUN) --expert-shards $(DATA)/shards,$(DATA)/shards-eval
+		--reward-run $(BENCH_RL_RUN) --expert-shards $(BENCH_RL_DATA)/shards,$(BENCH_RL_DATA)/shards-eval
 
 lint: setup
 	.venv/bin/ruff check vidreward tests bench

@@ -27,7 +27,7 @@ SLICES = {
     "unseen camera corner2 (trained tasks)": ("by_seen_task_camera", "seen/corner2"),
     "egocentric gripperPOV (trained tasks)": ("by_seen_task_camera", "seen/gripperPOV"),
     "unseen tasks (corner, corner3)": ("by_seen_task", "unseen"),
-    "held-out hand-carried views (trained tasks; `data-hand/shards-eval`)": ("by_seen_task_camera", "seen/hand"),
+    "held-out hand-carried views (trained tasks; `make shards`'s `data/shards-hand-eval`)": ("by_seen_task_camera", "seen/hand"),
 }
 KEYS = ("voc", "voc_other_goal", "cross_view_voc", "cf_auroc")
 MODELS = ("ranking", "hold_r", "hold_c", "rank2reward", "discriminator")
