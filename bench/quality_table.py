@@ -1,0 +1,95 @@
+"""The README's reward-quality table, written from eval outputs (never typed by hand).
+
+    .venv/bin/python bench/quality_table.py runs/default [--compare runs/rl-models-2026-12-16] [--compare-name ...]
+
+One row per (clips, metric): the run's learned models beside the baselines scored on the same clips, then the
+learned models of a second run where its eval scored as many clips there (else "other clips"), then the target.
+Reads RUN/eval (held-out clips), RUN/eval-test (test episodes of the training shards) and RUN/eval-hand (held-out
+hand-carried views), whichever exist; ✗ marks a learned number not above the best baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from vidreward.eval.report import BASELINE_NAMES, not_above_baseline
+
+VOC_MODELS = ("ranking", "hold_r", "hold_c", "rank2reward")
+CF_MODELS = ("discriminator", "rank2reward")
+# label, eval folder, breakdown, group, metric, models, target
+ROWS = [
+    ("VOC, new episodes of trained tasks, `corner`", "eval", "by_seen_task_camera", "seen/corner", "voc", VOC_MODELS, "≥ 0.98"),
+    ("`voc_other_goal` (another episode's goal), same clips", "eval", "by_seen_task_camera", "seen/corner", "voc_other_goal",
+     VOC_MODELS, "≥ 0.9"),
+    ("`cross_view_voc` (goal from `corner2`/`gripperPOV`), same episodes", "eval", "by_seen_task_camera", "seen/corner",
+     "cross_view_voc", VOC_MODELS, "≥ 0.85"),
+    ("VOC, unseen camera `corner2`", "eval", "by_seen_task_camera", "seen/corner2", "voc", VOC_MODELS, "≥ 0.9, above baselines"),
+    ("VOC, egocentric `gripperPOV`", "eval", "by_seen_task_camera", "seen/gripperPOV", "voc", VOC_MODELS, "≥ 0.8"),
+    ("VOC, unseen tasks (`corner`, `corner3`)", "eval", "by_seen_task", "unseen", "voc", VOC_MODELS, "≥ 0.95"),
+    ("VOC, held-out hand-carried views (hand poses never trained on)", "eval-hand", "by_seen_task_camera", "seen/hand",
+     "voc", VOC_MODELS, "reported"),
+    ("`voc_other_goal`, same hand-view clips", "eval-hand", "by_seen_task_camera", "seen/hand", "voc_other_goal",
+     VOC_MODELS, "reported"),
+    ("paired `cf_auroc`, new episodes, `corner`: discriminator / rank2reward", "eval", "by_seen_task_camera", "seen/corner",
+     "cf_auroc", CF_MODELS, "≥ 0.95"),
+    ("paired `cf_auroc_same_label`, same clips", "eval", "by_seen_task_camera", "seen/corner", "cf_auroc_same_label",
+     CF_MODELS, "≥ 0.8"),
+    ("paired `cf_auroc` / same-task, test split (unseen pose groups, pose-matched)", "eval-test", None, None, "cf_auroc",
+     CF_MODELS, "reported"),
+    ("same, `cf_auroc_same_label`", "eval-test", None, None, "cf_auroc_same_label", CF_MODELS, "reported"),
+]
+
+
+def group(run: Path, folder: str, breakdown: str | None, name: str | None) -> dict | None:
+    path = run / folder / "metrics.json"
+    if not path.exists():
+        return None
+    m = json.loads(path.read_text())
+    return m["models"] if breakdown is None else m.get(breakdown, {}).get(name)
+
+
+def cell(models: dict | None, names: tuple[str, ...], key: str, mark: bool = True) -> str:
+    if models is None:
+        return "–"
+    out = []
+    for n in names:
+        v = models.get(n, {}).get(key)
+        out.append("–" if v is None else f"{v:.2f}" + ("✗" if mark and not_above_baseline(models, n, key) else ""))
+    return " / ".join(out)
+
+
+def clip_count(models: dict) -> int | None:
+    return next((v.get("n_clips") for v in models.values() if "n_clips" in v), None)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--compare", type=Path, default=None, help="another run evaluated on the same clips")
+    ap.add_argument("--name", default="default", help="column name of RUN")
+    ap.add_argument("--compare-name", default=None, help="column name of --compare")
+    a = ap.parse_args()
+    head = [f"{a.name}: learned ‖ baselines"]
+    if a.compare is not None:
+        head.append(f"{a.compare_name or a.compare.name}: learned")
+    print("| metric, clips | " + " | ".join(head) + " | target |")
+    print("|---" * (len(head) + 2) + "|")
+    for label, folder, breakdown, name, key, names, target in ROWS:
+        ms = group(a.run, folder, breakdown, name)
+        if ms is None:
+            continue
+        base = [b for b in BASELINE_NAMES if b in ms]
+        cells = [f"{cell(ms, names, key)} ‖ {cell(ms, tuple(base), key, mark=False)}"]
+        if a.compare is not None:  # only on the same clips (the test split of other training shards is not)
+            other = group(a.compare, folder, breakdown, name)
+            same = other is not None and clip_count(other) == clip_count(ms)
+            cells.append(cell(other, names, key) if same else "other clips")
+        print(f"| {label} | " + " | ".join(cells) + f" | {target} |")
+    print(f"\nLearned: {' / '.join(VOC_MODELS)} (VOC rows) or {' / '.join(CF_MODELS)} (cf rows); baselines: "
+          f"{' / '.join(BASELINE_NAMES)}. ✗: not above the best baseline on the same clips.")
+
+
+if __name__ == "__main__":
+    main()
