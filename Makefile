@@ -92,6 +92,7 @@ eval: $(RUN)/eval/metrics.json $(RUN)/eval-test/metrics.json $(RUN)/eval-hand/me
 demo: shards train eval
 	@echo "report:          $(RUN)/eval/report.md"
 	@echo "reward curves:   rerun $(RUN)/eval/reward_curves.rrd"
+	@echo "hand views:      $(RUN)/eval-hand/report.md, test split: $(RUN)/eval-test/report.md"
 
 # A short default RL run: the frozen Rank2Reward reward (Eq. 5, online D) driving SAC on drawer-open-v3.
 $(RUN)/rl/drawer-open-rank2reward/summary.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
