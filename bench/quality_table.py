@@ -14,7 +14,9 @@ import argparse
 import json
 from pathlib import Path
 
-from vidreward.eval.report import BASELINE_NAMES, not_above_baseline
+from eval_table import fmt  # bench/ is on sys.path when this runs as a script
+
+from vidreward.eval.report import BASELINE_NAMES
 
 VOC_MODELS = ("ranking", "hold_r", "hold_c", "rank2reward")
 CF_MODELS = ("discriminator", "rank2reward")
@@ -50,14 +52,11 @@ def group(run: Path, folder: str, breakdown: str | None, name: str | None) -> di
     return m["models"] if breakdown is None else m.get(breakdown, {}).get(name)
 
 
-def cell(models: dict | None, names: tuple[str, ...], key: str, mark: bool = True) -> str:
+def cell(models: dict | None, names: tuple[str, ...], key: str) -> str:
+    """``a / b / c`` for the named models (eval_table's number format, ✗ on learned ones only)."""
     if models is None:
         return "–"
-    out = []
-    for n in names:
-        v = models.get(n, {}).get(key)
-        out.append("–" if v is None else f"{v:.2f}" + ("✗" if mark and not_above_baseline(models, n, key) else ""))
-    return " / ".join(out)
+    return " / ".join(fmt(models, n, key, ci=False) if n in models else "–" for n in names)
 
 
 def clip_count(models: dict) -> int | None:
@@ -81,7 +80,7 @@ def main() -> None:
         if ms is None:
             continue
         base = [b for b in BASELINE_NAMES if b in ms]
-        cells = [f"{cell(ms, names, key)} ‖ {cell(ms, tuple(base), key, mark=False)}"]
+        cells = [f"{cell(ms, names, key)} ‖ {cell(ms, tuple(base), key)}"]
         if a.compare is not None:  # only on the same clips (the test split of other training shards is not)
             other = group(a.compare, folder, breakdown, name)
             same = other is not None and clip_count(other) == clip_count(ms)

@@ -67,7 +67,7 @@ def test_all_models_serve_through_load_reward(shards, tmp_path):
         load_reward(tmp_path / "nothing")
 
 
-def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path):
+def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, caplog):
     root, _ = shards
     base = dict(shards=root, val_every=2, **TINY)
     run_train(TrainConfig(output=tmp_path / "mixed", models=["ranking", "hold_r"], steps=4,
@@ -83,6 +83,10 @@ def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path):
 
     with pytest.raises(SystemExit):
         main(["train", "--shards", str(root), "--output", str(tmp_path / "y"), "--model-steps", "ranking:6"])
+    assert "expected MODEL=STEPS, got 'ranking:6'" in capsys.readouterr().err
+    with caplog.at_level("WARNING"):  # an override for a model the run does not train is named, not silently dropped
+        run_train(TrainConfig(output=tmp_path / "z", models=["hold_r"], steps=2, model_steps={"ranking": 6}, **base))
+    assert "--model-steps ranking: not trained in this run (--models hold_r); ignored" in caplog.text
 
 
 def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path):

@@ -339,6 +339,9 @@ def run_train(cfg: TrainConfig) -> list[dict]:
             torch.cuda.set_device(local_rank)
         torch.distributed.init_process_group(backend)
     torch.set_num_threads(cfg.threads or max(1, (os.cpu_count() or 1) // world))
+    idle = [m for m in cfg.model_steps if m not in cfg.models]
+    if idle and rank == 0:
+        log.warning("--model-steps %s: not trained in this run (--models %s); ignored", ",".join(idle), ",".join(cfg.models))
     shards = FrameShards(cfg.shards)
     train_ids, val_ids = split_clips(shards, cfg.holdout_labels, cfg.val_fraction, cfg.seed)
     if len(train_ids) < 2:
