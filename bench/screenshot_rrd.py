@@ -11,6 +11,8 @@ not wait for the viewer's gRPC stream, so real time is used.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import shutil
 import subprocess
 import sys
@@ -30,7 +32,7 @@ def main() -> None:
 
     rerun = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     server = subprocess.Popen([rerun, str(a.rrd), "--web-viewer", "--renderer", "webgl"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
     try:
         time.sleep(5)
         url = "http://localhost:9090/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A9876%2Fproxy&renderer=webgl"
@@ -44,7 +46,7 @@ def main() -> None:
             page.screenshot(path=str(a.png))
             browser.close()
     finally:
-        server.kill()  # the viewer keeps serving after SIGTERM
+        os.killpg(server.pid, signal.SIGKILL)  # the whole group: `rerun` leaves a serving child behind otherwise
         server.wait(timeout=10)
     print(f"screenshot: {a.png}")
 
