@@ -203,6 +203,49 @@ def test_hand_views_move_with_the_hand(tmp_path):
             assert lo <= value <= hi
 
 
+def test_random_fov_widens_the_lens_and_keeps_the_pose(tmp_path):
+    """``--random-fov``: free views get a field of view inside their documented range, drawn after the pose (so
+    the poses equal those of a run without it); a wider lens shows a different image from the same pose, and the
+    model's global field of view (the named cameras' renders) is left as it was."""
+    from dataclasses import replace
+
+    import pytest
+
+    from vidreward.datasets.metaworld_render import HAND_VIEW_RANGES, VIEW_RANGES, FrameRenderer, View, make_env
+
+    env = make_env("reach-v3", 0)
+    env.reset(seed=0)
+    r = FrameRenderer(env, 32, 32)
+    try:
+        corner = r.render("corner")
+        view = View(azimuth=60, elevation=-30, distance=1.5)
+        narrow, wide = r.render(view), r.render(replace(view, fovy=90.0))
+        assert np.abs(narrow.astype(int) - wide.astype(int)).mean() > 3
+        np.testing.assert_array_equal(narrow, r.render(replace(view, fovy=r.model.vis.global_.fovy)))
+        np.testing.assert_array_equal(corner, r.render("corner"))
+        assert r.model.vis.global_.fovy == 45.0
+    finally:
+        r.close()
+    with pytest.raises(ValueError, match="fovy must be in"):
+        View(azimuth=90, elevation=-35, distance=0.3, fovy=0.0)
+    base = dict(tasks=["reach-v3"], episodes=2, cameras=["corner"], views=1, hand_views=1, fps=10, size=32,
+                poses_per_camera=2, episodes_per_pose=1, val_fraction=0.0)  # fmt: skip
+    labels = {}
+    for fov in (False, True):
+        run_render(RenderConfig(output=tmp_path / str(fov), random_fov=fov, **base))
+        labels[fov] = json.loads((tmp_path / str(fov) / "labels" / "train.json").read_text())
+    for plain, widened in zip(labels[False], labels[True]):
+        assert plain["id"] == widened["id"]
+        if "view_params" not in plain:
+            continue  # the named camera keeps its own lens
+        p, w = plain["view_params"], widened["view_params"]
+        assert p.pop("fovy") is None and {k: v for k, v in w.items() if k != "fovy"} == p
+        lo, hi = (HAND_VIEW_RANGES if p["track"] == "hand" else VIEW_RANGES)["fovy"]
+        assert lo <= w["fovy"] <= hi
+    fovs = [e["view_params"]["fovy"] for e in labels[True] if "view_params" in e]
+    assert len(set(fovs)) == len(fovs) == 4  # drawn per view and pose group
+
+
 def test_render_flag_errors(tmp_path):
     import pytest
 

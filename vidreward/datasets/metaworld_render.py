@@ -109,6 +109,8 @@ VIEW_RANGES = {
     "elevation": (-60.0, -15.0),  # deg below the horizon
     "distance": (1.2, 2.0),  # m from the look-at point
     "lookat_shift": 0.1,  # m, uniform per axis around VIEW_LOOKAT
+    "fovy": (30.0, 75.0),  # deg, vertical field of view with random_fov (else MuJoCo's global 45 deg): zoomed to
+    # wide third-person cameras (a phone's main camera is about 50-65 deg vertically on a square crop)
 }
 
 
@@ -120,6 +122,7 @@ HAND_VIEW_RANGES = {
     "elevation": (-50.0, -20.0),  # deg below the horizon (steeper views from behind look into the arm)
     "distance": (0.2, 0.45),  # m from the look-at point
     "lookat_offset": ((-0.05, 0.05), (0.0, 0.12), (-0.08, 0.0)),  # m per axis from the hand (ahead and below it)
+    "fovy": (60.0, 110.0),  # deg with random_fov: wide lenses, as head-mounted (Ego4D's GoPros) and wrist cameras
 }
 
 
@@ -133,14 +136,18 @@ class View:
     distance: float
     lookat: tuple[float, float, float] = VIEW_LOOKAT
     track: str = "world"
+    fovy: float | None = None  # vertical field of view (deg); None: the model's global free-camera one (45)
 
     def __post_init__(self) -> None:
         if self.track not in ("world", "hand"):
             raise ValueError(f"View track must be 'world' or 'hand', got {self.track!r}")
+        if self.fovy is not None and not 1.0 <= self.fovy <= 170.0:
+            raise ValueError(f"View fovy must be in [1, 170] degrees, got {self.fovy}")
 
     @staticmethod
-    def sample(rng: np.random.Generator) -> View:
-        """A viewpoint drawn uniformly from ``VIEW_RANGES`` (the excluded azimuth band removed)."""
+    def sample(rng: np.random.Generator, random_fov: bool = False) -> View:
+        """A viewpoint drawn uniformly from ``VIEW_RANGES`` (the excluded azimuth band removed); with
+        ``random_fov`` its field of view too (drawn last, so the pose is the same with or without it)."""
         r = VIEW_RANGES
         lo, hi = r["azimuth_excluded"]
         width = (r["azimuth"][1] - r["azimuth"][0]) - (hi - lo)
@@ -148,15 +155,17 @@ class View:
         az = az + (hi - lo) if az >= lo else az
         el, dist = rng.uniform(*r["elevation"]), rng.uniform(*r["distance"])
         look = np.asarray(VIEW_LOOKAT) + rng.uniform(-1, 1, 3) * r["lookat_shift"]
-        return View(float(az % 360.0), float(el), float(dist), tuple(float(v) for v in look))
+        fovy = float(rng.uniform(*r["fovy"])) if random_fov else None
+        return View(float(az % 360.0), float(el), float(dist), tuple(float(v) for v in look), fovy=fovy)
 
     @staticmethod
-    def sample_hand(rng: np.random.Generator) -> View:
-        """A hand-carried viewpoint drawn uniformly from ``HAND_VIEW_RANGES``."""
+    def sample_hand(rng: np.random.Generator, random_fov: bool = False) -> View:
+        """A hand-carried viewpoint drawn uniformly from ``HAND_VIEW_RANGES`` (``random_fov``: as ``sample``)."""
         r = HAND_VIEW_RANGES
         az, el, dist = rng.uniform(*r["azimuth"]), rng.uniform(*r["elevation"]), rng.uniform(*r["distance"])
         offset = tuple(float(rng.uniform(lo, hi)) for lo, hi in r["lookat_offset"])
-        return View(float(az), float(el), float(dist), offset, track="hand")
+        fovy = float(rng.uniform(*r["fovy"])) if random_fov else None
+        return View(float(az), float(el), float(dist), offset, track="hand", fovy=fovy)
 
 
 # Appearance randomisation: texture tints (floor, table, walls) and light intensity / direction.
@@ -254,7 +263,13 @@ class FrameRenderer:
         if view.track == "hand":
             lookat = lookat + self.env.data.body("hand").xpos
         cam.lookat[:], cam.azimuth, cam.elevation, cam.distance = lookat, view.azimuth, view.elevation, view.distance
-        self.renderer.update_scene(self.env.data, camera=cam)
+        vis, fovy0 = self.model.vis.global_, self.model.vis.global_.fovy
+        if view.fovy is not None:
+            vis.fovy = view.fovy  # a free camera takes the model's global field of view
+        try:
+            self.renderer.update_scene(self.env.data, camera=cam)
+        finally:
+            vis.fovy = fovy0
         return self.renderer.render().copy()
 
     def render(self, camera: str | View) -> np.ndarray:

@@ -67,6 +67,8 @@ def _render_demos(p: argparse.ArgumentParser):
                    help="also render H random hand-carried views per episode, cameras moving with the end effector "
                         "like egocentric and wrist cameras (ranges: HAND_VIEW_RANGES; per pose group)")  # fmt: skip
     p.add_argument("--appearance", action="store_true", help="randomise texture tints and lights per pose group")
+    p.add_argument("--random-fov", action="store_true",
+                   help="random and hand views get a random field of view (VIEW_RANGES / HAND_VIEW_RANGES fovy)")  # fmt: skip
     p.add_argument("--fps", type=float, default=80.0, help="video frame rate (divides the 80 Hz control rate)")
     p.add_argument("--size", type=int, default=128, help="frame size in pixels (square)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="share of episodes in validation.json")
@@ -83,7 +85,7 @@ def _render_demos(p: argparse.ArgumentParser):
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
             camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
             episodes_per_pose=a.episodes_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob, size=a.size,
-            views=a.views, hand_views=a.hand_views, appearance=a.appearance, fps=a.fps,
+            views=a.views, hand_views=a.hand_views, appearance=a.appearance, random_fov=a.random_fov, fps=a.fps,
             val_fraction=a.val_fraction, test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip
         _check_writable(cfg.output)

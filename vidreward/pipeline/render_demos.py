@@ -91,6 +91,8 @@ class RenderConfig:
     hand_views: int = 0  # H > 0: also H random hand-carried views per episode (``camera`` "hand";
     # HAND_VIEW_RANGES): cameras that move with the end effector, as egocentric and wrist cameras do
     appearance: bool = False  # randomise texture tints and lights per pose group (APPEARANCE_RANGES)
+    random_fov: bool = False  # random and hand views get a random field of view (VIEW_RANGES / HAND_VIEW_RANGES
+    # "fovy"); named cameras keep their own
     fps: float = CONTROL_HZ  # video frame rate: a frame every CONTROL_HZ / fps control steps (80 Hz control)
     size: int = 128  # rendered frame size (square)
     val_fraction: float = 0.2  # share of episodes per task listed in validation.json (checkpoint selection)
@@ -178,9 +180,9 @@ def episode_views(cfg: RenderConfig, episode: int, episode_seed_: int) -> dict[s
     group, gseed = pose_group(cfg, episode, episode_seed_)
     views = {c: (camera_pose(cfg, c, episode, episode_seed_)[0], c) for c in cfg.cameras}
     for j in range(cfg.views):
-        views[f"v{j}"] = (f"random/{group}v{j}", View.sample(np.random.default_rng([*gseed, j])))
+        views[f"v{j}"] = (f"random/{group}v{j}", View.sample(np.random.default_rng([*gseed, j]), cfg.random_fov))
     for j in range(cfg.hand_views):
-        views[f"h{j}"] = (f"hand/{group}h{j}", View.sample_hand(np.random.default_rng([*gseed, 31, j])))
+        views[f"h{j}"] = (f"hand/{group}h{j}", View.sample_hand(np.random.default_rng([*gseed, 31, j]), cfg.random_fov))
     return views
 
 
