@@ -92,7 +92,10 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
 
 def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     """Run (or resume) one run in ``work``; copy its eval.csv into ``evidence`` with run.json."""
-    if (work / "checkpoint.pt").exists() and "--resume" not in cmd and "vidreward" in cmd:
+    # A run stopped before its first checkpoint leaves eval.csv alone: `--resume` then starts it afresh (without
+    # it `vidreward rl` refuses a folder that holds a run).
+    started = (work / "checkpoint.pt").exists() or (work / "eval.csv").exists()
+    if started and "--resume" not in cmd and "vidreward" in cmd:
         cmd = [*cmd, "--resume"]
     t0, vers = time.time(), versions()  # the code the run starts with
     done = read_eval(work / "eval.csv")

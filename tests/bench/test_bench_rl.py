@@ -84,3 +84,24 @@ def test_pooled_rows_compare_intervals_when_one_task_has_a_single_seed(tmp_path,
     assert b_row.endswith("| — (1 seed) |")  # one run per interval: not compared
     all_row = next(x for x in table if x.startswith("| all | hold_r |"))
     assert "≥ 1 per task, 4 runs" in all_row and all_row.endswith("| yes | above |")  # 4 pooled runs vs 4
+
+
+def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, bench_rl):
+    """A run killed after its step-0 evaluation (eval.csv, no checkpoint.pt) is rerun with --resume, which
+    `vidreward rl` needs to take the folder; its evidence is copied from the rerun's eval.csv."""
+    import sys
+    from types import SimpleNamespace
+
+    work, evidence = tmp_path / "work" / "seed0", tmp_path / "evidence" / "seed0"
+    work.mkdir(parents=True)
+    (work / "eval.csv").write_text("step,success_rate,return_env,return_learned,episodes\n0,0.0,1.0,0.0,10\n")
+    script = (
+        "import pathlib, sys; w = pathlib.Path(sys.argv[1]); (w / 'argv.txt').write_text(' '.join(sys.argv[2:])); "
+        "(w / 'eval.csv').write_text('step,success_rate,return_env,return_learned,episodes\\n0,0.0,1.0,0.0,10\\n"
+        "20,0.5,2.0,0.0,10\\n')"
+    )
+    bench_rl.run_one([sys.executable, "-c", script, str(work), "vidreward"], work, evidence, "t", SimpleNamespace(steps=20, commit=False))
+    assert (work / "argv.txt").read_text().split() == ["vidreward", "--resume"]
+    rows = bench_rl.read_eval(evidence / "eval.csv")
+    assert [r["step"] for r in rows] == [0, 20] and rows[-1]["success_rate"] == 0.5
+    assert (evidence / "run.json").exists()
