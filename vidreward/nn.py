@@ -17,9 +17,12 @@ def mlp(inp: int, hidden: int, out: int, depth: int = 2) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-def random_crop_shift(x: torch.Tensor, crop_scale: float = 1.0, shift_pad: int = 4, whole_pixels: bool = False) -> torch.Tensor:
-    """Per-sample random resized crop (side fraction in ``[crop_scale, 1]``) and shift (up to ``shift_pad`` pixels
-    beyond the crop), borders replicated, in one ``grid_sample`` over the batch (B, C, H, W) float.
+def random_crop_shift(
+    x: torch.Tensor, crop_scale: float = 1.0, shift_pad: int = 4, whole_pixels: bool = False, max_rotation: float = 0.0
+) -> torch.Tensor:
+    """Per-sample random resized crop (side fraction in ``[crop_scale, 1]``), shift (up to ``shift_pad`` pixels
+    beyond the crop) and in-plane rotation (uniform in ``[-max_rotation, max_rotation]`` degrees about the crop's
+    centre), borders replicated, in one ``grid_sample`` over the batch (B, C, H, W) float.
 
     ``crop_scale=1, whole_pixels=True`` is DrQ's random shift (replicate-pad by ``shift_pad``, crop back at a
     random integer offset); torchvision's ``transforms.v2`` would draw one set of parameters per batch.
@@ -27,8 +30,8 @@ def random_crop_shift(x: torch.Tensor, crop_scale: float = 1.0, shift_pad: int =
     b, _, h, w = x.shape
     dev = x.device
     if whole_pixels:  # DrQ: integer pixel offsets, no zoom (the same random draws as DrQ-v2's random_shift)
-        if crop_scale != 1.0:
-            raise ValueError("whole-pixel shifts do not zoom: use crop_scale=1")
+        if crop_scale != 1.0 or max_rotation:
+            raise ValueError("whole-pixel shifts neither zoom nor rotate: use crop_scale=1, max_rotation=0")
         zoom = torch.ones(b, device=dev)
         k = torch.randint(0, 2 * shift_pad + 1, size=(b, 1, 1, 2), device=dev, dtype=x.dtype) - shift_pad
         tx, ty = k[:, 0, 0, 0] * 2 / w, k[:, 0, 0, 1] * 2 / h
@@ -37,5 +40,9 @@ def random_crop_shift(x: torch.Tensor, crop_scale: float = 1.0, shift_pad: int =
         tx, ty = [(torch.rand(b, device=dev) * 2 - 1) * (1 - zoom + 2 * shift_pad / s) for s in (w, h)]
     theta = torch.zeros(b, 2, 3, device=dev, dtype=x.dtype)
     theta[:, 0, 0], theta[:, 1, 1], theta[:, 0, 2], theta[:, 1, 2] = zoom, zoom, tx, ty
+    if max_rotation:  # output pixel -> input pixel: zoom * R(a) on the centred grid, then the shift
+        a = torch.deg2rad((torch.rand(b, device=dev, dtype=x.dtype) * 2 - 1) * max_rotation)
+        cos, sin = torch.cos(a) * zoom, torch.sin(a) * zoom
+        theta[:, 0, 0], theta[:, 0, 1], theta[:, 1, 0], theta[:, 1, 1] = cos, -sin, sin, cos
     grid = F.affine_grid(theta, list(x.shape), align_corners=False)
     return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)

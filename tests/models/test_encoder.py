@@ -51,3 +51,49 @@ def test_r3m_checkpoint_layout(tmp_path):
     torch.save({"r3m": {"module.other": torch.zeros(1)}}, tmp_path / "bad.pt")
     with pytest.raises(ValueError, match="not an R3M checkpoint"):
         build_encoder(EncoderConfig(kind="r3m", pretrained_path=str(tmp_path / "bad.pt")))
+
+
+def _blob_angles(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Angle (degrees) and radius of each image's brightness centroid about the image centre, (B, 1, S, S)."""
+    s = x.shape[-1]
+    c = torch.arange(s, dtype=torch.float32) - (s - 1) / 2
+    w = x[:, 0] / x[:, 0].sum(dim=(1, 2), keepdim=True)
+    cy, cx = (w * c[:, None]).sum(dim=(1, 2)), (w * c[None, :]).sum(dim=(1, 2))
+    return torch.rad2deg(torch.atan2(cy, cx)), torch.hypot(cx, cy)
+
+
+def test_rotation_turns_each_frame_about_the_centre_by_at_most_the_limit():
+    from vidreward.nn import random_crop_shift
+
+    x = torch.zeros(400, 1, 33, 33)
+    x[:, :, 15:18, 25:28] = 1.0  # a blob 10 px right of the centre: angle 0
+    torch.manual_seed(0)
+    same = random_crop_shift(x, 1.0, 0)
+    assert torch.allclose(same, x, atol=1e-5)  # no rotation asked for: the identity
+    for limit in (30.0, 180.0):
+        ang, rad = _blob_angles(random_crop_shift(x, 1.0, 0, max_rotation=limit))
+        assert torch.allclose(rad, torch.full_like(rad, 10.0), atol=0.6)  # turned, not moved off its circle
+        assert ang.abs().max() <= limit + 1.5 and ang.abs().max() >= 0.8 * limit  # fills the range, stays in it
+        assert ang.std() > limit / 3  # per frame, not one angle for the batch
+    with pytest.raises(ValueError, match="rotate"):
+        random_crop_shift(x, 1.0, 2, whole_pixels=True, max_rotation=10.0)
+    with pytest.raises(ValueError, match="--rotate"):
+        EncoderConfig(rotate=270)
+
+
+def test_train_rotate_reaches_the_encoder_and_is_off_for_a_frozen_trunk(tmp_path):
+    import dataclasses
+
+    from vidreward.pipeline.train import TrainConfig
+
+    enc = TrainConfig(shards=tmp_path, output=tmp_path / "run", rotate=45.0).model_config().encoder
+    assert enc.rotate == 45.0 and enc.augment
+    frozen = TrainConfig(shards=tmp_path, output=tmp_path / "run", rotate=45.0, encoder="efficientnet_lite0")
+    assert not frozen.model_config().encoder.augment  # a frozen trunk's cached features are never augmented
+    pre = Preprocess(dataclasses.replace(enc, shift_pad=0, crop_scale=1.0, color_jitter=0.0))
+    frames = torch.zeros(256, 16, 16, 3, dtype=torch.uint8)
+    frames[:, 7:9, 12:15] = 255  # right of the centre: angle 0
+    torch.manual_seed(0)
+    ang, _ = _blob_angles(pre(frames, augment=True)[:, :1] + 1)
+    assert 36 <= ang.abs().max() <= 47
+    assert torch.allclose(_blob_angles(pre(frames)[:, :1] + 1)[0], torch.zeros(256), atol=1e-3)  # eval: upright

@@ -39,6 +39,7 @@ class EncoderConfig:
     shift_pad: int = 4  # max random shift in pixels at the model's resolution (DrQ-style)
     crop_scale: float = 0.8  # random resized crop keeps a side fraction in [crop_scale, 1]
     color_jitter: float = 0.2  # max relative brightness / contrast / saturation change, and per-channel gain / 2
+    rotate: float = 0.0  # max in-plane rotation in degrees, drawn per frame (--rotate; 180: any orientation)
     # The trunk's weights in memory, in its own names: a trained checkpoint's, so that loading it needs neither
     # the original weights file nor its path (``load_checkpoint``). Never saved in a config.
     weights: dict | None = field(default=None, repr=False, compare=False)
@@ -51,6 +52,8 @@ class EncoderConfig:
             raise ValueError("--encoder r3m needs --pretrained-path (an R3M checkpoint such as model.pt)")
         if self.kind == "dinov2" and needs_file:
             raise ValueError("--encoder dinov2 needs --pretrained-path (a DINOv2 state_dict such as dinov2_vits14_pretrain.pth)")
+        if not 0.0 <= self.rotate <= 180.0:
+            raise ValueError(f"--rotate must be in [0, 180] degrees, got {self.rotate}")
         if self.resolution < 16:
             raise ValueError(f"encoder resolution must be at least 16, got {self.resolution}")
         if self.pretrained_path and not Path(self.pretrained_path).exists():
@@ -96,9 +99,9 @@ class Preprocess(nn.Module):
         return (x - self.mean) / self.std
 
     def _augment(self, x: torch.Tensor) -> torch.Tensor:
-        """Per-sample random resized crop + shift and colour jitter, vectorised over the batch."""
+        """Per-sample random resized crop + shift (+ rotation) and colour jitter, vectorised over the batch."""
         b, dev = x.shape[0], x.device
-        x = random_crop_shift(x, self.cfg.crop_scale, self.cfg.shift_pad)
+        x = random_crop_shift(x, self.cfg.crop_scale, self.cfg.shift_pad, max_rotation=self.cfg.rotate)
         j = self.cfg.color_jitter
         if j > 0:
             u = lambda *shape: (torch.rand(b, *shape, device=dev) * 2 - 1) * j

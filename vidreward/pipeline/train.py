@@ -63,6 +63,7 @@ class TrainConfig:
     pretrained_path: str | None = None  # local weights for resnet* / r3m / dinov2 (efficientnet_lite0: from its wheel)
     finetune: bool = False  # train a pretrained trunk too; default frozen, its features cached beside the shards
     augment: bool = True
+    rotate: float = 0.0  # max in-plane rotation (degrees) of the training augmentation; 0: none
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
     pairing: str = "concat"  # goal-conditioned heads: concat | relational (vidreward.models.base.pair_features);
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
@@ -100,7 +101,7 @@ class TrainConfig:
 
     def model_config(self) -> ModelConfig:
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
-                            augment=self.augment, finetune=self.finetune)  # fmt: skip
+                            augment=self.augment, finetune=self.finetune, rotate=self.rotate)  # fmt: skip
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
         return ModelConfig(encoder=enc, pairing=self.pairing)
 
