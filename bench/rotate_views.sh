@@ -1,0 +1,28 @@
+#!/bin/bash
+# Issue 10's rotation cells (docs/BENCHMARKS.md, "In-plane rotation as augmentation"): the `make demo` training
+# shards and the same training as `make demo` for ranking (6,000 steps) and HOLD-R (3,000), with every training
+# frame rotated by up to ROT degrees (`train --rotate`), evaluated on the same held-out sets as runs/default, then
+# probed upside down (bench/rotation_probe.py). Resumable: finished steps are skipped. About 30 min per seed on
+# 2 cores; needs `make shards`. Two seeds side by side at one thread each:
+#   for s in 0 1; do SEED=$s THREADS=1 nohup bash bench/rotate_views.sh > bench/results/rotate/log-s$s.txt 2>&1 & done
+# Then: .venv/bin/python bench/quality_table.py bench/results/rotate/rot180-s0 --compare docs/results/demo-2026-12-17
+set -e
+cd "$(dirname "$0")/.."
+export HF_HUB_OFFLINE=1
+VR=.venv/bin/vidreward
+D=${D:-data}
+R=${R:-bench/results/rotate}
+SEED=${SEED:-0}
+ROT=${ROT:-180}
+THREADS=${THREADS:-2}
+for f in $D/shards $D/shards-eval $D/shards-hand-eval; do
+  [ -f $f/manifest.parquet ] || { echo "no $f/manifest.parquet: run make shards first" >&2; exit 1; }
+done
+run=$R/rot$ROT-s$SEED
+$VR train --shards "$D/shards" --output "$run" --models ranking,hold_r --steps 3000 --model-steps ranking=6000 \
+  --rotate "$ROT" --seed "$SEED" --threads "$THREADS" --resume
+[ -f "$run/eval/metrics.json" ] || $VR eval --run "$run" --shards $D/shards-eval --split test --output "$run/eval"
+[ -f "$run/eval-hand/metrics.json" ] || $VR eval --run "$run" --shards $D/shards-hand-eval --split test --output "$run/eval-hand"
+[ -f "$run/eval-test/metrics.json" ] || $VR eval --run "$run" --shards "$D/shards" --split test --output "$run/eval-test"
+[ -f "$run/rotation.md" ] || .venv/bin/python bench/rotation_probe.py --run "$run" --models ranking,hold_r --shards $D/shards-eval \
+  > "$run/rotation.md"
