@@ -115,8 +115,8 @@ bench: setup $(RUN)/done
 # clips in the data (goal image, D's positives); faucet-close is one the reward models were never trained on.
 BENCH_RL_TASKS ?= drawer-close-v3,button-press-topdown-v3,faucet-close-v3
 # The committed cells (docs/results/rl) used the reward models and data of the 2026-12-16 `make demo` (before the
-# hand-carried views; kept on the machine that ran them as runs/rl-models-2026-12-16 and data-rl-2026-12-16, passed
-# as BENCH_RL_RUN and BENCH_RL_DATA). Finished cells are skipped, so to benchmark today's `make demo` models move
+# hand-carried views; runs/rl-models-2026-12-16 and data-rl-2026-12-16, passed as BENCH_RL_RUN and BENCH_RL_DATA,
+# lost with a machine restart on 2026-12-17). Finished cells are skipped, so to benchmark today's `make demo` models move
 # docs/results/rl aside first; otherwise the missing cells would be filled with other models than the rest.
 BENCH_RL_STEPS ?= 30000
 BENCH_RL_RUN ?= $(RUN)
