@@ -40,9 +40,9 @@ def random_crop_shift(
         tx, ty = [(torch.rand(b, device=dev) * 2 - 1) * (1 - zoom + 2 * shift_pad / s) for s in (w, h)]
     theta = torch.zeros(b, 2, 3, device=dev, dtype=x.dtype)
     theta[:, 0, 0], theta[:, 1, 1], theta[:, 0, 2], theta[:, 1, 2] = zoom, zoom, tx, ty
-    if max_rotation:  # output pixel -> input pixel: zoom * R(a) on the centred grid, then the shift
+    if max_rotation:  # output pixel -> input pixel: zoom * R(a) in pixels (grid units are half-sides), then the shift
         a = torch.deg2rad((torch.rand(b, device=dev, dtype=x.dtype) * 2 - 1) * max_rotation)
         cos, sin = torch.cos(a) * zoom, torch.sin(a) * zoom
-        theta[:, 0, 0], theta[:, 0, 1], theta[:, 1, 0], theta[:, 1, 1] = cos, -sin, sin, cos
+        theta[:, 0, 0], theta[:, 0, 1], theta[:, 1, 0], theta[:, 1, 1] = cos, -sin * h / w, sin * w / h, cos
     grid = F.affine_grid(theta, list(x.shape), align_corners=False)
     return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)

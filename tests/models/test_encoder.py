@@ -54,11 +54,11 @@ def test_r3m_checkpoint_layout(tmp_path):
 
 
 def _blob_angles(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Angle (degrees) and radius of each image's brightness centroid about the image centre, (B, 1, S, S)."""
-    s = x.shape[-1]
-    c = torch.arange(s, dtype=torch.float32) - (s - 1) / 2
+    """Angle (degrees) and radius in pixels of each image's brightness centroid about the image centre, (B, 1, H, W)."""
+    h, w_ = x.shape[-2:]
+    r, c = (torch.arange(n, dtype=torch.float32) - (n - 1) / 2 for n in (h, w_))
     w = x[:, 0] / x[:, 0].sum(dim=(1, 2), keepdim=True)
-    cy, cx = (w * c[:, None]).sum(dim=(1, 2)), (w * c[None, :]).sum(dim=(1, 2))
+    cy, cx = (w * r[:, None]).sum(dim=(1, 2)), (w * c[None, :]).sum(dim=(1, 2))
     return torch.rad2deg(torch.atan2(cy, cx)), torch.hypot(cx, cy)
 
 
@@ -75,6 +75,10 @@ def test_rotation_turns_each_frame_about_the_centre_by_at_most_the_limit():
         assert torch.allclose(rad, torch.full_like(rad, 10.0), atol=0.6)  # turned, not moved off its circle
         assert ang.abs().max() <= limit + 1.5 and ang.abs().max() >= 0.8 * limit  # fills the range, stays in it
         assert ang.std() > limit / 3  # per frame, not one angle for the batch
+    wide = torch.zeros(400, 1, 33, 49)
+    wide[:, :, 15:18, 33:36] = 1.0  # 10 px right of the centre of a wide image
+    ang, rad = _blob_angles(random_crop_shift(wide, 1.0, 0, max_rotation=90.0))
+    assert torch.allclose(rad, torch.full_like(rad, 10.0), atol=0.6) and ang.abs().max() >= 72  # a rotation in pixels
     with pytest.raises(ValueError, match="rotate"):
         random_crop_shift(x, 1.0, 2, whole_pixels=True, max_rotation=10.0)
     with pytest.raises(ValueError, match="--rotate"):
