@@ -314,13 +314,16 @@ def main() -> None:
     ap.add_argument("--order", choices=["seed-major", "task-major"], default="seed-major",
                     help="seed-major: every task and reward gets seed 0 before any gets seed 1 (partial results stay balanced)")  # fmt: skip
     ap.add_argument("--commit", action="store_true", help="git-commit each finished run's evidence")
+    ap.add_argument("--results", default=None,
+                    help="evidence folder under docs/results (default rl, or rl-agent for the agent suite); a benchmark "
+                         "with other settings (e.g. --horizon) needs its own, so that its runs never mix with these")  # fmt: skip
     a = ap.parse_args()
     seeds, tasks, all_tasks = [int(s) for s in a.seeds.split(",")], a.tasks.split(","), a.all_tasks.split(",")
     if a.suite == "agent":
-        root = DOCS / "rl-agent"
+        root = DOCS / (a.results or "rl-agent")
         names = a.agents.split(",")
     else:
-        root = DOCS / "rl"
+        root = DOCS / (a.results or "rl")
         names = a.rewards.split(",")
     jobs = [(s, t, n) for s in seeds for t in tasks for n in names]
     if a.order == "task-major":
@@ -332,7 +335,8 @@ def main() -> None:
                 continue
             # Our SAC with the dense reward is both the agent suite's "vidreward" and the rewards suite's "oracle":
             # one run (same command) serves both.
-            shared = (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
+            shared = a.results is None and (
+                (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle"))
             work = WORK / "oracle" / task / f"seed{seed}" if shared else WORK / root.name / task / name / f"seed{seed}"
             work.parent.mkdir(parents=True, exist_ok=True)
             if a.suite == "agent" and name == "sb3":
@@ -349,7 +353,8 @@ def main() -> None:
             summarise(root, bench_tasks=all_tasks)
             if a.commit:
                 commit([root / "summary.csv", root / "summary.md", root / "curves.png"], f"bench-rl: {root.name} summary")
-    for r in [DOCS / "rl-agent", DOCS / "rl"] if a.suite == "summary" else [root]:
+    summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
+    for r in summary_roots if a.suite == "summary" else [root]:
         rows = summarise(r, bench_tasks=all_tasks)
         print((r / "summary.md").read_text() if rows else f"no finished runs under {r}")
 
