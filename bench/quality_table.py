@@ -63,6 +63,15 @@ def clip_count(models: dict) -> int | None:
     return next((v.get("n_clips") for v in models.values() if "n_clips" in v), None)
 
 
+def same_clips(a: dict, b: dict, key: str) -> bool:
+    """Whether two evals scored the same clips: as many clips, and the pixel baseline (a function of the clips
+    alone) scores them alike (equal counts alone would pair the test splits of two training shards)."""
+    if clip_count(a) != clip_count(b):
+        return False
+    pa, pb = a.get("pixel", {}).get(key), b.get("pixel", {}).get(key)
+    return pa is None or pb is None or abs(pa - pb) < 1e-9
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path)
@@ -83,7 +92,7 @@ def main() -> None:
         cells = [f"{cell(ms, names, key)} ‖ {cell(ms, tuple(base), key)}"]
         if a.compare is not None:  # only on the same clips (the test split of other training shards is not)
             other = group(a.compare, folder, breakdown, name)
-            same = other is not None and clip_count(other) == clip_count(ms)
+            same = other is not None and same_clips(ms, other, key)
             cells.append(cell(other, names, key) if same else "other clips")
         print(f"| {label} | " + " | ".join(cells) + f" | {target} |")
     print(f"\nLearned: {' / '.join(VOC_MODELS)} (VOC rows) or {' / '.join(CF_MODELS)} (cf rows); baselines: "
