@@ -83,6 +83,8 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
            "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
            "--horizon", str(a.horizon), "--utd", str(a.utd), "--log-every", str(a.eval_every), "--output", str(work),
            "--no-eval-learned-return"]  # fmt: skip
+    if a.n_step is not None:
+        cmd += ["--n-step", str(a.n_step)]
     if reward not in ("sparse", "oracle"):
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
     if reward in ("hold_r", "hold_c", "pixel"):
@@ -309,6 +311,7 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=10)
     ap.add_argument("--horizon", type=int, default=150)
     ap.add_argument("--utd", type=float, default=0.5)
+    ap.add_argument("--n-step", type=int, default=None, help="our SAC's n-step returns (default: vidreward rl's, 1)")
     ap.add_argument("--reward-run", default="runs/default")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval")
     ap.add_argument("--order", choices=["seed-major", "task-major"], default="seed-major",
