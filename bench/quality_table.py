@@ -3,7 +3,8 @@
     .venv/bin/python bench/quality_table.py runs/default [--compare runs/rl-models-2026-12-16] [--compare-name ...]
 
 One row per (clips, metric): the run's learned models beside the baselines scored on the same clips, then the
-learned models of a second run where its eval scored as many clips there (else "other clips"), then the target.
+learned models of a second run where its eval scored the same clips (as many, and the pixel baseline scores them
+alike; else "other clips"), then the target.
 Reads RUN/eval (held-out clips), RUN/eval-test (test episodes of the training shards) and RUN/eval-hand (held-out
 hand-carried views), whichever exist; ✗ marks a learned number not above the best baseline.
 """

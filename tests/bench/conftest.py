@@ -28,3 +28,11 @@ def alignment():
 @pytest.fixture(scope="module")
 def transfer_table():
     return load_script("transfer_table")
+
+
+@pytest.fixture(scope="module")
+def quality_table():
+    import sys
+
+    sys.path.insert(0, str(REPO / "bench"))  # it imports its sibling eval_table, as when run as a script
+    return load_script("quality_table")
