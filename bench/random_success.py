@@ -63,7 +63,12 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--output", type=Path, default=None)
     a = p.parse_args()
+    if a.episodes < 1 or a.horizon < 1:
+        p.error(f"--episodes and --horizon must be at least 1, got {a.episodes}, {a.horizon}")
     tasks = a.tasks.split(",") if a.tasks else all_tasks()
+    unknown = sorted(set(tasks) - set(all_tasks()))
+    if unknown:
+        p.error(f"unknown Meta-World v3 task(s): {', '.join(unknown)}")
     lines = [
         f"Chance success per Meta-World task: share of {a.episodes} episodes (horizon {a.horizon}, seed {a.seed}) with a "
         "success at any step.",

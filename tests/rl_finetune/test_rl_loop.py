@@ -82,6 +82,8 @@ def test_refuses_existing_output_and_bad_reward(tmp_path, capsys):
     assert "--reward-run folder not found" in capsys.readouterr().err
     assert main(["rl", *COMMON, "--reward", "sparse", "--size", "0", "--output", str(tmp_path / "y")]) == 2
     assert "--size" in capsys.readouterr().err
+    assert main(["rl", *COMMON, "--reward", "sparse", "--n-step", "0", "--output", str(tmp_path / "z")]) == 2
+    assert "--n-step must be at least 1" in capsys.readouterr().err
 
 
 def test_state_runs_with_simulator_rewards_render_only_the_recorded_evaluation(tmp_path):

@@ -89,6 +89,8 @@ class RLConfig:
             raise ValueError(f"--agent must be one of {', '.join(AGENTS)}, got {self.agent!r}")
         if self.steps < 1 or self.num_envs < 1 or self.horizon < 2:
             raise ValueError("--steps, --num-envs must be positive and --horizon at least 2")
+        if self.n_step < 1:
+            raise ValueError(f"--n-step must be at least 1, got {self.n_step}")
         if self.render_size < self.size:
             raise ValueError(f"--render-size ({self.render_size}) must be at least --size ({self.size})")
         if self.size < 16 or self.disc_resolution < 16:
