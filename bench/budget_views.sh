@@ -11,21 +11,18 @@ set -e
 cd "$(dirname "$0")/.."
 export HF_HUB_OFFLINE=1
 VR=.venv/bin/vidreward
+source bench/cells.sh
 D=${D:-data}
 R=${R:-bench/results/budget}
 SEED=${SEED:-0}
 X=${X:-2}
 MODEL=${MODEL:-ranking}
 THREADS=${THREADS:-2}
-for f in $D/shards $D/shards-eval $D/shards-hand-eval; do
-  [ -f $f/manifest.parquet ] || { echo "no $f/manifest.parquet: run make shards first" >&2; exit 1; }
-done
+need_shards $D/shards $D/shards-eval $D/shards-hand-eval
 case $MODEL in ranking) base=6000 ;; *) base=3000 ;; esac
 run=$R/x$X-s$SEED
 $VR train --shards "$D/shards" --output "$run" --models "$MODEL" --steps $((base * X)) --seed "$SEED" \
   --threads "$THREADS" --resume
 touch "$run/$MODEL.done"
 for m in ${MODELS_ALL:-ranking hold_r}; do [ -f "$run/$m.done" ] || { echo "waiting for $m: evals run when it is done"; exit 0; }; done
-[ -f "$run/eval/metrics.json" ] || $VR eval --run "$run" --shards $D/shards-eval --split test --output "$run/eval"
-[ -f "$run/eval-hand/metrics.json" ] || $VR eval --run "$run" --shards $D/shards-hand-eval --split test --output "$run/eval-hand"
-[ -f "$run/eval-test/metrics.json" ] || $VR eval --run "$run" --shards "$D/shards" --split test --output "$run/eval-test"
+eval_cell "$run" "$D" "$D/shards"

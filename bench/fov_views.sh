@@ -10,14 +10,13 @@ set -e
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
 VR=.venv/bin/vidreward
+source bench/cells.sh
 D=${D:-data-fov}
 R=${R:-bench/results/fov}
 SEED=${SEED:-0}
 TASKS=reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
 TIME="--fps 10 --speed-range 0.2,0.5 --pause-prob 0.03"  # the Makefile's TIME_FLAGS
-for f in data/shards-eval data/shards-hand-eval; do
-  [ -f $f/manifest.parquet ] || { echo "no $f/manifest.parquet: run make shards first" >&2; exit 1; }
-done
+need_shards data/shards-eval data/shards-hand-eval
 [ -f "$D/demos/labels/train.json" ] || $VR render-demos --tasks $TASKS --episodes 24 --seed 0 --cameras corner,corner3 \
   --views 2 --hand-views 1 --random-fov --appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 \
   $TIME --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers 2 --output "$D/demos"
@@ -25,6 +24,4 @@ done
 run=$R/fov-s$SEED
 $VR train --shards "$D/shards" --output "$run" --models ranking,hold_r --steps 3000 --model-steps ranking=6000 \
   --seed $SEED --resume
-[ -f "$run/eval/metrics.json" ] || $VR eval --run "$run" --shards data/shards-eval --split test --output "$run/eval"
-[ -f "$run/eval-hand/metrics.json" ] || $VR eval --run "$run" --shards data/shards-hand-eval --split test --output "$run/eval-hand"
-[ -f "$run/eval-test/metrics.json" ] || $VR eval --run "$run" --shards "$D/shards" --split test --output "$run/eval-test"
+eval_cell "$run" data "$D/shards"

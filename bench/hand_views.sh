@@ -13,21 +13,20 @@ set -e
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
 VR=.venv/bin/vidreward
+source bench/cells.sh
 C=${C:-data-concat}  # the same episodes without the hand-carried camera
 R=${R:-bench/results/hand}
 TASKS=reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
 TIME="--fps 10 --speed-range 0.2,0.5 --pause-prob 0.03"  # the Makefile's TIME_FLAGS
-for f in data/shards data/shards-eval data/shards-hand-eval; do
-  [ -f $f/manifest.parquet ] || { echo "no $f/manifest.parquet: run make shards first" >&2; exit 1; }
-done
+need_shards data/shards data/shards-eval data/shards-hand-eval
 # The make-demo render flags without --hand-views: the same seed, so the same 168 episodes with one clip fewer each.
 [ -f "$C/demos/labels/train.json" ] || $VR render-demos --tasks $TASKS --episodes 24 --seed 0 --cameras corner,corner3 \
   --views 2 --appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 $TIME --size 128 \
   --val-fraction 0.1 --test-fraction 0.2 --workers 2 --output "$C/demos"
 [ -f "$C/shards/manifest.parquet" ] || $VR shards --source ssv2 --input "$C/demos" --output "$C/shards" --size 64 --workers 2
 evals() {  # cell: both held-out sets
-  [ -f "$R/$1/eval/metrics.json" ] || $VR eval --run "$R/$1" --shards data/shards-eval --split test --output "$R/$1/eval"
-  [ -f "$R/handslice/$1/metrics.json" ] || $VR eval --run "$R/$1" --shards data/shards-hand-eval --split test --output "$R/handslice/$1"
+  eval_once "$R/$1" data/shards-eval "$R/$1/eval"
+  eval_once "$R/$1" data/shards-hand-eval "$R/handslice/$1"
 }
 for seed in 0 1; do
   for data in concat:$C/shards hand-views:data/shards; do

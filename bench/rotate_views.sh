@@ -10,19 +10,16 @@ set -e
 cd "$(dirname "$0")/.."
 export HF_HUB_OFFLINE=1
 VR=.venv/bin/vidreward
+source bench/cells.sh
 D=${D:-data}
 R=${R:-bench/results/rotate}
 SEED=${SEED:-0}
 ROT=${ROT:-180}
 THREADS=${THREADS:-2}
-for f in $D/shards $D/shards-eval $D/shards-hand-eval; do
-  [ -f $f/manifest.parquet ] || { echo "no $f/manifest.parquet: run make shards first" >&2; exit 1; }
-done
+need_shards $D/shards $D/shards-eval $D/shards-hand-eval
 run=$R/rot$ROT-s$SEED
 $VR train --shards "$D/shards" --output "$run" --models ranking,hold_r --steps 3000 --model-steps ranking=6000 \
   --rotate "$ROT" --seed "$SEED" --threads "$THREADS" --resume
-[ -f "$run/eval/metrics.json" ] || $VR eval --run "$run" --shards $D/shards-eval --split test --output "$run/eval"
-[ -f "$run/eval-hand/metrics.json" ] || $VR eval --run "$run" --shards $D/shards-hand-eval --split test --output "$run/eval-hand"
-[ -f "$run/eval-test/metrics.json" ] || $VR eval --run "$run" --shards "$D/shards" --split test --output "$run/eval-test"
+eval_cell "$run" "$D" "$D/shards"
 [ -f "$run/rotation.md" ] || .venv/bin/python bench/rotation_probe.py --run "$run" --models ranking,hold_r --shards $D/shards-eval \
   > "$run/rotation.md"
