@@ -127,12 +127,14 @@ class ConvEncoder(nn.Module):
             nn.Conv2d(c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
             nn.Conv2d(2 * c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
             nn.AdaptiveAvgPool2d(4),
-        )  # fmt: skip
+        ).to(memory_format=torch.channels_last)  # fmt: skip
         self.proj = nn.Sequential(nn.Flatten(), nn.Linear(2 * c * 16, cfg.feature_dim), nn.LayerNorm(cfg.feature_dim))
         self.frozen = False
 
     def trunk(self, x: torch.Tensor) -> torch.Tensor:
-        return self.convs(x).flatten(1)
+        # Channels-last is oneDNN's own layout: no reorder around each convolution, 1.3-1.4x faster training
+        # steps on this CPU (docs/BENCHMARKS.md); flatten(1) reads (C, H, W) order, so weights are unchanged.
+        return self.convs(x.contiguous(memory_format=torch.channels_last)).flatten(1)
 
     def head(self, f: torch.Tensor) -> torch.Tensor:
         return self.proj(f)
