@@ -89,6 +89,23 @@ def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, ca
     assert "--model-steps ranking: not trained in this run (--models hold_r); ignored" in caplog.text
 
 
+def test_jobs_train_models_in_parallel_processes_exactly_as_one_after_another(shards, tmp_path):
+    root, _ = shards
+    base = dict(shards=root, models=["ranking", "discriminator", "hold_r"], steps=4, model_steps={"hold_r": 6},
+                val_every=2, **TINY)  # fmt: skip
+    seq = run_train(TrainConfig(output=tmp_path / "seq", **base))
+    par = run_train(TrainConfig(output=tmp_path / "par", jobs=2, **base))
+    assert [r["model"] for r in par] == ["ranking", "discriminator", "hold_r"]  # in --models order
+    assert [r["step"] for r in par] == [r["step"] for r in seq] == [4, 4, 6]
+    for m in ["ranking", "discriminator", "hold_r"]:
+        a, b = rows(tmp_path / "seq" / m / "metrics.csv"), rows(tmp_path / "par" / m / "metrics.csv")
+        assert [r["step"] for r in a] == [r["step"] for r in b]
+        assert [float(r["train/loss"]) for r in b] == pytest.approx([float(r["train/loss"]) for r in a], rel=1e-5)
+    assert (tmp_path / "par" / "rank2reward" / "spec.yaml").exists()
+    with pytest.raises(ValueError, match="--jobs must be positive"):
+        TrainConfig(shards=root, output=tmp_path / "x", jobs=0)
+
+
 def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path):
     root, _ = shards
     base = dict(shards=root, models=["hold_r"], val_every=5, **TINY)

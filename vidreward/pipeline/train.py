@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+import multiprocessing as mp
 import os
 import subprocess
 import time
@@ -72,7 +73,8 @@ class TrainConfig:
     val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split
     resume: bool = False
     force: bool = False
-    threads: int | None = None  # torch CPU threads (default: all cores / world size)
+    threads: int | None = None  # torch CPU threads per process (default: all cores / world size / jobs)
+    jobs: int = 1  # models trained at once, one process each (small models use 2 cores better as 2 x 1 thread)
 
     def __post_init__(self) -> None:
         self.shards, self.output = Path(self.shards), Path(self.output)
@@ -93,6 +95,8 @@ class TrainConfig:
             raise ValueError("--device cuda asked for, but no CUDA device is available")
         if self.val_every < 1:
             raise ValueError("--val-every must be positive")
+        if self.jobs < 1:
+            raise ValueError(f"--jobs must be positive, got {self.jobs}")
         if not 0.0 <= self.cross_view_prob <= 1.0:
             raise ValueError(f"--cross-view-prob must be in [0, 1], got {self.cross_view_prob}")
 
@@ -221,7 +225,8 @@ def _dist_info() -> tuple[int, int, int]:
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
 
 
-def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: list[str], val_ids: list[str]) -> dict:
+def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: list[str], val_ids: list[str],
+                bar_position: int | None = None) -> dict:
     rank, world, local_rank = _dist_info()
     device = cfg.device
     if device == "cuda" and world > 1:
@@ -282,7 +287,8 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         os.replace(tmp, path)
 
     model.train()
-    bar = tqdm(total=steps, initial=start, desc=f"train {name}", unit="step", disable=rank != 0, dynamic_ncols=True)
+    bar = tqdm(total=steps, initial=start, desc=f"train {name}", unit="step", disable=rank != 0, dynamic_ncols=True,
+               position=bar_position)  # fmt: skip
     t0, running, step = time.time(), [], start
     val_key = "val/voc" if model.val_metric == "voc" else "val/auroc"
     for batch in loader:
@@ -324,6 +330,30 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     return {"model": name, "step": step, "best": best}
 
 
+def _train_one(args: tuple) -> dict:
+    name, cfg, train_ids, val_ids, position, log_level = args
+    logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")  # as the CLI set it up
+    torch.set_num_threads(cfg.threads or max(1, (os.cpu_count() or 1) // cfg.jobs))
+    return train_model(name, cfg, FrameShards(cfg.shards), train_ids, val_ids, bar_position=position)
+
+
+def train_in_processes(cfg: TrainConfig, jobs: int, train_ids: list[str], val_ids: list[str]) -> list[dict]:
+    """Train the models ``jobs`` at a time, one spawned process each, longest budget first (so the longest
+    model never waits at the end); results in ``cfg.models`` order. Each model's run is the one a
+    sequential run gives: its batches depend only on (seed, step), its initial weights on the seed."""
+    order = sorted(cfg.models, key=lambda m: -cfg.steps_for(m))
+    if is_frozen(cfg.model_config().encoder):  # the shared trunk's features, computed once here, not per process
+        attach_feature_cache([build_model(order[0], cfg.model_config())], FrameShards(cfg.shards),
+                             [*train_ids, *val_ids], cfg.resolution)  # fmt: skip
+    level = logging.getLogger().getEffectiveLevel()
+    ctx = mp.get_context("spawn")  # no fork of a process holding torch's thread pools
+    with ctx.Pool(jobs, maxtasksperchild=1) as pool:
+        args = [(m, cfg, train_ids, val_ids, i, level) for i, m in enumerate(order)]  # i: the progress bar's line
+        pending = {a[0]: pool.apply_async(_train_one, (a,)) for a in args}
+        done = {m: r.get() for m, r in pending.items()}
+    return [done[m] for m in cfg.models]
+
+
 def write_rank2reward_spec(cfg: TrainConfig) -> None:
     out = cfg.output / "rank2reward"
     out.mkdir(parents=True, exist_ok=True)
@@ -339,7 +369,10 @@ def run_train(cfg: TrainConfig) -> list[dict]:
         if backend == "nccl":
             torch.cuda.set_device(local_rank)
         torch.distributed.init_process_group(backend)
-    torch.set_num_threads(cfg.threads or max(1, (os.cpu_count() or 1) // world))
+    jobs = min(cfg.jobs, len(cfg.models)) if world == 1 else 1  # under torchrun the ranks share each model
+    if cfg.jobs > 1 and world > 1 and rank == 0:
+        log.warning("--jobs %d: ignored under torchrun (the %d ranks train each model together)", cfg.jobs, world)
+    torch.set_num_threads(cfg.threads or max(1, (os.cpu_count() or 1) // world // jobs))
     idle = [m for m in cfg.model_steps if m not in cfg.models]
     if idle and rank == 0:
         log.warning("--model-steps %s: not trained in this run (--models %s); ignored", ",".join(idle), ",".join(cfg.models))
@@ -349,7 +382,9 @@ def run_train(cfg: TrainConfig) -> list[dict]:
         raise ValueError(f"only {len(train_ids)} training clips in {cfg.shards} after holdout; need at least 2")
     results = []
     try:
-        for name in cfg.models:
+        if jobs > 1:
+            results = train_in_processes(cfg, jobs, train_ids, val_ids)
+        for name in cfg.models if jobs == 1 else []:
             results.append(train_model(name, cfg, shards, train_ids, val_ids))
             if world > 1:
                 torch.distributed.barrier()

@@ -57,7 +57,9 @@ def _train(p):
                         "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone)")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
     p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
-    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads per process (default: cores / jobs)")
+    p.add_argument("--jobs", type=int, default=d["jobs"].default,
+                   help="models trained at once, one process each (default 1: one after another)")  # fmt: skip
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", help="continue from last.pt")
     g.add_argument("--force", action="store_true", help="overwrite an existing run")
@@ -80,7 +82,7 @@ def _train(p):
             finetune=a.finetune,
             augment=not a.no_augment, rotate=a.rotate, cross_view_prob=a.cross_view_prob, pairing=a.pairing, alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
-            force=a.force, threads=a.threads,
+            force=a.force, threads=a.threads, jobs=a.jobs,
         )  # fmt: skip
         try:
             results = run_train(cfg)
