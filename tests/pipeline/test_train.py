@@ -92,7 +92,7 @@ def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, ca
 def test_jobs_train_models_in_parallel_processes_exactly_as_one_after_another(shards, tmp_path):
     root, _ = shards
     base = dict(shards=root, models=["ranking", "discriminator", "hold_r"], steps=4, model_steps={"hold_r": 6},
-                val_every=2, **TINY)  # fmt: skip
+                val_every=2, **{**TINY, "num_workers": 1})  # fmt: skip  (each process has its loader worker)
     seq = run_train(TrainConfig(output=tmp_path / "seq", **base))
     par = run_train(TrainConfig(output=tmp_path / "par", jobs=2, **base))
     assert [r["model"] for r in par] == ["ranking", "discriminator", "hold_r"]  # in --models order

@@ -18,6 +18,7 @@ import multiprocessing as mp
 import os
 import subprocess
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -346,11 +347,11 @@ def train_in_processes(cfg: TrainConfig, jobs: int, train_ids: list[str], val_id
         attach_feature_cache([build_model(order[0], cfg.model_config())], FrameShards(cfg.shards),
                              [*train_ids, *val_ids], cfg.resolution)  # fmt: skip
     level = logging.getLogger().getEffectiveLevel()
-    ctx = mp.get_context("spawn")  # no fork of a process holding torch's thread pools
-    with ctx.Pool(jobs, maxtasksperchild=1) as pool:
+    # Spawned (no fork of a process holding torch's thread pools), not daemonic (each has DataLoader workers).
+    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), max_tasks_per_child=1) as pool:
         args = [(m, cfg, train_ids, val_ids, i, level) for i, m in enumerate(order)]  # i: the progress bar's line
-        pending = {a[0]: pool.apply_async(_train_one, (a,)) for a in args}
-        done = {m: r.get() for m, r in pending.items()}
+        pending = {a[0]: pool.submit(_train_one, a) for a in args}
+        done = {m: f.result() for m, f in pending.items()}
     return [done[m] for m in cfg.models]
 
 
