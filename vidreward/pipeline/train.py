@@ -75,7 +75,7 @@ class TrainConfig:
     resume: bool = False
     force: bool = False
     threads: int | None = None  # torch CPU threads per process (default: all cores / world size / jobs)
-    jobs: int = 1  # models trained at once, one process each (small models use 2 cores better as 2 x 1 thread)
+    jobs: int = 1  # models trained at once, one process each (pays where cores outnumber one process's good threads)
 
     def __post_init__(self) -> None:
         self.shards, self.output = Path(self.shards), Path(self.output)

@@ -1,0 +1,95 @@
+"""Wall time of `vidreward train` for the four models, as `make train` runs them, in three settings side by side:
+
+- ``base``: the code of ``--base`` (a commit; checked out into a temporary git worktree), models one after another
+  with all cores' threads (what `make train` did before);
+- ``seq``: this checkout, models one after another;
+- ``jobs``: this checkout, ``--jobs N`` (N models at once, cores / N threads each).
+
+The budget keeps `make demo`'s proportions (ranking twice the others) at a fraction of its steps, so the ratio of
+walls is what `make demo`'s training stage gains. Settings alternate over ``--repeats`` rounds (the machine is shared
+and noisy; quote the medians). Needs training shards (`make shards`)::
+
+    .venv/bin/python bench/bench_train_jobs.py --base 82efecf --output docs/results/train-speed/jobs.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = ("ranking", "discriminator", "hold_r", "hold_c")
+
+
+def train_cmd(code: Path, shards: Path, out: Path, steps: int, jobs: int) -> list[str]:
+    cmd = [sys.executable, "-m", "vidreward", "train", "--shards", str(shards), "--output", str(out),
+           "--models", ",".join(MODELS), "--steps", str(steps), "--model-steps", f"ranking={2 * steps}",
+           "--val-every", str(max(1, steps // 2))]  # fmt: skip
+    return cmd + (["--jobs", str(jobs)] if jobs > 1 else [])
+
+
+def steps_per_s(run: Path) -> dict[str, float]:
+    """Each model's steps / its own training time (metrics.csv's last row)."""
+    out = {}
+    for m in MODELS:
+        with open(run / m / "metrics.csv") as f:
+            last = list(csv.DictReader(f))[-1]
+        out[m] = round(int(last["step"]) / float(last["time_s"]), 2)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--base", required=True, help="commit whose code is the baseline")
+    ap.add_argument("--shards", type=Path, default=ROOT / "data" / "shards")
+    ap.add_argument("--steps", type=int, default=300, help="steps of discriminator, HOLD-R, HOLD-C (ranking: twice)")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--output", type=Path, required=True)
+    a = ap.parse_args()
+    if not (a.shards / "manifest.parquet").exists():
+        sys.exit(f"bench_train_jobs: no manifest.parquet in {a.shards} (run `make shards` first)")
+    tmp = Path(tempfile.mkdtemp(prefix="train-jobs-"))
+    base = tmp / "base"
+    subprocess.run(["git", "worktree", "add", "--detach", "-f", str(base), a.base], cwd=ROOT, check=True,
+                   capture_output=True)  # fmt: skip
+    settings = {"base": (base, 1), "seq": (ROOT, 1), "jobs": (ROOT, a.jobs)}
+    walls: dict[str, list[float]] = {k: [] for k in settings}
+    rates: dict[str, list[dict]] = {k: [] for k in settings}
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONPATH": ""}
+    try:
+        for r in range(a.repeats):
+            for name, (code, jobs) in settings.items():
+                out = tmp / f"{name}-{r}"
+                t0 = time.perf_counter()
+                res = subprocess.run(train_cmd(code, a.shards.resolve(), out, a.steps, jobs), cwd=code, env=env,
+                                     capture_output=True, text=True)  # fmt: skip
+                if res.returncode:
+                    sys.exit(f"bench_train_jobs: {name} failed: {res.stderr.strip().splitlines()[-1]}")
+                walls[name].append(round(time.perf_counter() - t0, 1))
+                rates[name].append(steps_per_s(out))
+                print(f"round {r} {name}: {walls[name][-1]} s {rates[name][-1]}", flush=True)
+                shutil.rmtree(out)
+    finally:
+        subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT, capture_output=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    result = {"command": " ".join(sys.argv), "base": a.base, "steps": a.steps, "jobs": a.jobs, "cores": os.cpu_count(),
+              "wall_s": walls, "median_wall_s": med, "steps_per_s": rates,
+              "speedup_vs_base": {k: round(med["base"] / v, 2) for k, v in med.items()}}  # fmt: skip
+    a.output.parent.mkdir(parents=True, exist_ok=True)
+    a.output.write_text(json.dumps(result, indent=1))
+    print(json.dumps(result["speedup_vs_base"]))
+
+
+if __name__ == "__main__":
+    main()
