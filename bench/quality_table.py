@@ -1,10 +1,10 @@
 """The README's reward-quality table, written from eval outputs (never typed by hand).
 
-    .venv/bin/python bench/quality_table.py runs/default [--compare runs/rl-models-2026-12-16] [--compare-name ...]
+    .venv/bin/python bench/quality_table.py runs/default [--compare OTHER_RUN [--compare-name NAME]]...
 
 One row per (clips, metric): the run's learned models beside the baselines scored on the same clips, then the
-learned models of a second run where its eval scored the same clips (as many, and the pixel baseline scores them
-alike; else "other clips"), then the target.
+learned models of each ``--compare`` run where its eval scored the same clips (as many, and the pixel baseline
+scores them alike; else "other clips"), then the target.
 Reads RUN/eval (held-out clips), RUN/eval-test (test episodes of the training shards) and RUN/eval-hand (held-out
 hand-carried views), whichever exist; ✗ marks a learned number not above the best baseline.
 """
@@ -76,13 +76,15 @@ def same_clips(a: dict, b: dict, key: str) -> bool:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path)
-    ap.add_argument("--compare", type=Path, default=None, help="another run evaluated on the same clips")
+    ap.add_argument("--compare", type=Path, action="append", default=[],
+                    help="another run evaluated on the same clips (repeatable: one column each)")  # fmt: skip
     ap.add_argument("--name", default="default", help="column name of RUN")
-    ap.add_argument("--compare-name", default=None, help="column name of --compare")
+    ap.add_argument("--compare-name", action="append", default=[], help="column name of each --compare, in order")
     a = ap.parse_args()
-    head = [f"{a.name}: learned ‖ baselines"]
-    if a.compare is not None:
-        head.append(f"{a.compare_name or a.compare.name}: learned")
+    if len(a.compare_name) > len(a.compare):
+        ap.error(f"{len(a.compare_name)} --compare-name for {len(a.compare)} --compare")
+    names_of = a.compare_name + [c.name for c in a.compare[len(a.compare_name):]]
+    head = [f"{a.name}: learned ‖ baselines"] + [f"{n}: learned" for n in names_of]
     print("| metric, clips | " + " | ".join(head) + " | target |")
     print("|---" * (len(head) + 2) + "|")
     for label, folder, breakdown, name, key, names, target in ROWS:
@@ -91,8 +93,8 @@ def main() -> None:
             continue
         base = [b for b in BASELINE_NAMES if b in ms]
         cells = [f"{cell(ms, names, key)} ‖ {cell(ms, tuple(base), key)}"]
-        if a.compare is not None:  # only on the same clips (the test split of other training shards is not)
-            other = group(a.compare, folder, breakdown, name)
+        for run in a.compare:  # only on the same clips (the test split of other training shards is not)
+            other = group(run, folder, breakdown, name)
             same = other is not None and same_clips(ms, other, key)
             cells.append(cell(other, names, key) if same else "other clips")
         print(f"| {label} | " + " | ".join(cells) + f" | {target} |")
