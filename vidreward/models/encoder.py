@@ -132,8 +132,8 @@ class ConvEncoder(nn.Module):
         self.frozen = False
 
     def trunk(self, x: torch.Tensor) -> torch.Tensor:
-        # Channels-last is oneDNN's own layout: no reorder around each convolution, 1.3-1.4x faster training
-        # steps on this CPU (docs/BENCHMARKS.md); flatten(1) reads (C, H, W) order, so weights are unchanged.
+        # Channels-last is oneDNN's own layout: no reorder around each convolution (training 1.13x faster on this
+        # CPU, docs/BENCHMARKS.md "Training speed"); flatten(1) reads (C, H, W) order, so weights are unchanged.
         return self.convs(x.contiguous(memory_format=torch.channels_last)).flatten(1)
 
     def head(self, f: torch.Tensor) -> torch.Tensor:

@@ -332,13 +332,13 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
 
 
 def _train_one(args: tuple) -> dict:
-    name, cfg, train_ids, val_ids, position, log_level = args
+    name, cfg, train_ids, val_ids, position, log_level, threads = args
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")  # as the CLI set it up
-    torch.set_num_threads(cfg.threads or max(1, (os.cpu_count() or 1) // cfg.jobs))
+    torch.set_num_threads(threads)  # the parent's count: a spawned process starts with all cores
     return train_model(name, cfg, FrameShards(cfg.shards), train_ids, val_ids, bar_position=position)
 
 
-def train_in_processes(cfg: TrainConfig, jobs: int, train_ids: list[str], val_ids: list[str]) -> list[dict]:
+def train_in_processes(cfg: TrainConfig, jobs: int, train_ids: list[str], val_ids: list[str], threads: int) -> list[dict]:
     """Train the models ``jobs`` at a time, one spawned process each, longest budget first (so the longest
     model never waits at the end); results in ``cfg.models`` order. Each model's run is the one a
     sequential run gives: its batches depend only on (seed, step), its initial weights on the seed."""
@@ -349,7 +349,7 @@ def train_in_processes(cfg: TrainConfig, jobs: int, train_ids: list[str], val_id
     level = logging.getLogger().getEffectiveLevel()
     # Spawned (no fork of a process holding torch's thread pools), not daemonic (each has DataLoader workers).
     with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), max_tasks_per_child=1) as pool:
-        args = [(m, cfg, train_ids, val_ids, i, level) for i, m in enumerate(order)]  # i: the progress bar's line
+        args = [(m, cfg, train_ids, val_ids, i, level, threads) for i, m in enumerate(order)]  # i: the bar's line
         pending = {a[0]: pool.submit(_train_one, a) for a in args}
         done = {m: f.result() for m, f in pending.items()}
     return [done[m] for m in cfg.models]
@@ -373,7 +373,8 @@ def run_train(cfg: TrainConfig) -> list[dict]:
     jobs = min(cfg.jobs, len(cfg.models)) if world == 1 else 1  # under torchrun the ranks share each model
     if cfg.jobs > 1 and world > 1 and rank == 0:
         log.warning("--jobs %d: ignored under torchrun (the %d ranks train each model together)", cfg.jobs, world)
-    torch.set_num_threads(cfg.threads or max(1, (os.cpu_count() or 1) // world // jobs))
+    threads = cfg.threads or max(1, (os.cpu_count() or 1) // world // jobs)
+    torch.set_num_threads(threads)
     idle = [m for m in cfg.model_steps if m not in cfg.models]
     if idle and rank == 0:
         log.warning("--model-steps %s: not trained in this run (--models %s); ignored", ",".join(idle), ",".join(cfg.models))
@@ -384,11 +385,12 @@ def run_train(cfg: TrainConfig) -> list[dict]:
     results = []
     try:
         if jobs > 1:
-            results = train_in_processes(cfg, jobs, train_ids, val_ids)
-        for name in cfg.models if jobs == 1 else []:
-            results.append(train_model(name, cfg, shards, train_ids, val_ids))
-            if world > 1:
-                torch.distributed.barrier()
+            results = train_in_processes(cfg, jobs, train_ids, val_ids, threads)
+        else:
+            for name in cfg.models:
+                results.append(train_model(name, cfg, shards, train_ids, val_ids))
+                if world > 1:
+                    torch.distributed.barrier()
         if rank == 0 and {"ranking", "discriminator"} <= set(cfg.models):
             write_rank2reward_spec(cfg)
     finally:
