@@ -56,6 +56,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--output", type=Path, required=True)
     a = ap.parse_args()
+    if a.repeats < 1 or a.steps < 1 or a.jobs < 2:
+        ap.error("--repeats and --steps must be positive and --jobs at least 2 (the setting it compares)")
     if not (a.shards / "manifest.parquet").exists():
         sys.exit(f"bench_train_jobs: no manifest.parquet in {a.shards} (run `make shards` first)")
     tmp = Path(tempfile.mkdtemp(prefix="train-jobs-"))

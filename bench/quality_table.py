@@ -83,6 +83,10 @@ def main() -> None:
     a = ap.parse_args()
     if len(a.compare_name) > len(a.compare):
         ap.error(f"{len(a.compare_name)} --compare-name for {len(a.compare)} --compare")
+    folders = sorted({row[1] for row in ROWS})
+    for run in [a.run, *a.compare]:  # a mistyped path would otherwise fill its column with "other clips"
+        if not any((run / f / "metrics.json").exists() for f in folders):
+            ap.error(f"{run}: no metrics.json in {', '.join(f + '/' for f in folders)} (run `vidreward eval` first)")
     names_of = a.compare_name + [c.name for c in a.compare[len(a.compare_name):]]
     head = [f"{a.name}: learned ‖ baselines"] + [f"{n}: learned" for n in names_of]
     print("| metric, clips | " + " | ".join(head) + " | target |")

@@ -45,3 +45,11 @@ def test_more_names_than_compare_runs_is_refused(quality_table, tmp_path, monkey
     monkeypatch.setattr(sys, "argv", ["quality_table.py", str(tmp_path / "now"), "--compare-name", "x"])
     with pytest.raises(SystemExit):
         quality_table.main()
+
+
+def test_a_run_without_eval_metrics_is_refused(quality_table, tmp_path, monkeypatch, capsys):
+    write_eval(tmp_path / "now", 0.79, 0.80)
+    monkeypatch.setattr(sys, "argv", ["quality_table.py", str(tmp_path / "now"), "--compare", str(tmp_path / "typo")])
+    with pytest.raises(SystemExit):
+        quality_table.main()
+    assert "typo: no metrics.json in eval/, eval-hand/, eval-test/" in capsys.readouterr().err
