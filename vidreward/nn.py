@@ -7,11 +7,12 @@ import torch.nn.functional as F
 from torch import nn
 
 
-def mlp(inp: int, hidden: int, out: int, depth: int = 2) -> nn.Sequential:
-    """``depth`` hidden layers of ``hidden`` units with ReLU, then a linear output."""
+def mlp(inp: int, hidden: int, out: int, depth: int = 2, layer_norm: bool = False) -> nn.Sequential:
+    """``depth`` hidden layers of ``hidden`` units with ReLU (LayerNorm before each ReLU if ``layer_norm``), then a
+    linear output."""
     layers, d = [], inp
     for _ in range(depth):
-        layers += [nn.Linear(d, hidden), nn.ReLU(inplace=True)]
+        layers += [nn.Linear(d, hidden), *([nn.LayerNorm(hidden)] if layer_norm else []), nn.ReLU(inplace=True)]
         d = hidden
     layers.append(nn.Linear(d, out))
     return nn.Sequential(*layers)

@@ -107,13 +107,14 @@ def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, ben
     assert (evidence / "run.json").exists()
 
 
-def test_ours_command_passes_n_step_only_when_asked(tmp_path, bench_rl):
+def test_ours_command_passes_agent_options_only_when_asked(tmp_path, bench_rl):
     from argparse import Namespace
 
     a = Namespace(steps=1000, eval_every=500, eval_episodes=2, horizon=150, utd=0.5, reward_run="runs/x",
-                  expert_shards="data/shards", n_step=None)  # fmt: skip
+                  expert_shards="data/shards", n_step=None, critic_layer_norm=False)  # fmt: skip
     cmd = bench_rl.ours_command("drawer-close-v3", "sparse", 0, a, tmp_path)
-    assert "--n-step" not in cmd and "--reward-run" not in cmd
-    a.n_step = 3
+    assert "--n-step" not in cmd and "--reward-run" not in cmd and "--critic-layer-norm" not in cmd
+    a.n_step, a.critic_layer_norm = 3, True
     cmd = bench_rl.ours_command("drawer-close-v3", "hold_r", 0, a, tmp_path)
     assert cmd[cmd.index("--n-step") + 1] == "3" and "--plus-sparse" in cmd and "--reward-run" in cmd
+    assert "--critic-layer-norm" in cmd

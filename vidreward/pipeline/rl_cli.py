@@ -44,6 +44,8 @@ def _rl(p):
         p.add_argument("--" + name, type=float, default=d[name].default,
                        help=f"{helps.get(name, '')} (default {d[name].default})".lstrip())  # fmt: skip
     p.add_argument("--camera", default="corner", help="the camera the agent and reward see")
+    p.add_argument("--critic-layer-norm", action="store_true",
+                   help="SAC: a LayerNorm in each hidden layer of the critics (RLPD's stabiliser)")
     p.add_argument("--plus-sparse", action="store_true", help="add the sparse success reward (HOLD's setting)")
     p.add_argument("--always-render", action="store_true",
                    help="render every training step even where the reward and agent use no pixels (speed comparisons)")

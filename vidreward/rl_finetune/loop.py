@@ -66,6 +66,7 @@ class RLConfig:
     seed_steps: int = 1000  # uniform random actions before learning starts
     gamma: float = 0.99
     n_step: int = 1  # n-step returns (DrQ-v2 uses 3)
+    critic_layer_norm: bool = False  # SAC: LayerNorm in the critics' hidden layers
     frame_stack: int = 3  # DrQ-v2 only
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight
     plus_sparse: bool = False  # HOLD: add the sparse success reward
@@ -103,6 +104,8 @@ class RLConfig:
             raise ValueError(f"--reward-run folder not found: {self.reward_run}")
         if self.device.startswith("cuda") and not torch.cuda.is_available():
             raise ValueError("--device cuda asked for, but no CUDA device is available")
+        if self.agent == "drqv2" and self.critic_layer_norm:
+            raise ValueError("--critic-layer-norm is a SAC option (DrQ-v2's critics keep DrQ-v2's architecture)")
         if self.agent == "drqv2" and self.n_step == 1:
             self.n_step = 3
 
@@ -126,7 +129,8 @@ class Workspace:
             self.discriminator = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
         self.env = VecEnv(self._env_spec(), cfg.num_envs)
         if cfg.agent == "sac":
-            self.agent = SACAgent(self.env.state_dim, self.env.action_dim, SACConfig(), cfg.device)
+            sac_cfg = SACConfig(critic_layer_norm=cfg.critic_layer_norm)
+            self.agent = SACAgent(self.env.state_dim, self.env.action_dim, sac_cfg, cfg.device)
         else:
             self.agent = DrQv2Agent((3 * cfg.frame_stack, cfg.size, cfg.size), self.env.action_dim, DrQv2Config(),
                                     cfg.device)  # fmt: skip

@@ -25,6 +25,7 @@ class SACConfig:
     critic_target_tau: float = 0.005
     init_temperature: float = 0.1
     actor_update_every: int = 1
+    critic_layer_norm: bool = False  # LayerNorm in the critics' hidden layers
 
 
 class SACAgent:
@@ -34,7 +35,7 @@ class SACAgent:
         cfg = cfg or SACConfig()
         self.cfg, self.device, self.action_dim = cfg, device, action_dim
         self.actor = mlp(state_dim, cfg.hidden, 2 * action_dim).to(device)
-        self.critic = TwinQ(state_dim, action_dim, cfg.hidden).to(device)
+        self.critic = TwinQ(state_dim, action_dim, cfg.hidden, cfg.critic_layer_norm).to(device)
         self.critic_target = copy.deepcopy(self.critic)
         self.log_alpha = torch.tensor(np.log(cfg.init_temperature), device=device, requires_grad=True)
         self.target_entropy = -float(action_dim)

@@ -1,0 +1,47 @@
+import pytest
+import torch
+from torch import nn
+
+from vidreward.pipeline.cli import main
+from vidreward.rl_finetune.loop import RLConfig
+from vidreward.rl_finetune.sac import SACAgent, SACConfig
+
+
+def _batch(n=64, s=5, a=2, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return {"state": torch.randn(n, s, generator=g), "action": torch.rand(n, a, generator=g) * 2 - 1,
+            "reward": torch.randn(n, generator=g), "discount": torch.full((n,), 0.99),
+            "next_state": torch.randn(n, s, generator=g)}  # fmt: skip
+
+
+@pytest.mark.parametrize("layer_norm", [False, True])
+def test_critic_layer_norm_builds_trains_and_round_trips(layer_norm):
+    torch.manual_seed(0)
+    agent = SACAgent(5, 2, SACConfig(critic_layer_norm=layer_norm))
+    norms = [m for m in agent.critic.modules() if isinstance(m, nn.LayerNorm)]
+    assert len(norms) == (4 if layer_norm else 0)  # two hidden layers in each of the two critics
+    assert not any(isinstance(m, nn.LayerNorm) for m in agent.actor.modules())  # the actor is unchanged
+    before = [p.detach().clone() for p in agent.critic.parameters()]
+    batch = _batch()
+    losses = [agent.update(batch, step)["critic_loss"] for step in range(60)]
+    assert losses[-1] < losses[0]  # fits a fixed batch
+    assert any(not torch.equal(b, p) for b, p in zip(before, agent.critic.parameters()))
+    twin = SACAgent(5, 2, SACConfig(critic_layer_norm=layer_norm))
+    twin.load_state_dict(agent.state_dict())
+    s, a = batch["state"], batch["action"]
+    assert torch.equal(torch.stack(twin.critic(s, a)), torch.stack(agent.critic(s, a)))
+
+
+def test_layer_norm_state_does_not_load_into_plain_critics():
+    agent = SACAgent(5, 2, SACConfig(critic_layer_norm=True))
+    with pytest.raises(RuntimeError):
+        SACAgent(5, 2, SACConfig()).load_state_dict(agent.state_dict())
+
+
+def test_critic_layer_norm_is_a_sac_option(tmp_path, capsys):
+    with pytest.raises(ValueError, match="SAC option"):
+        RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "x", agent="drqv2", critic_layer_norm=True)
+    argv = ["rl", "--task", "reach-v3", "--reward", "sparse", "--agent", "drqv2", "--critic-layer-norm",
+            "--output", str(tmp_path / "y")]  # fmt: skip
+    assert main(argv) == 2
+    assert "SAC option" in capsys.readouterr().err
