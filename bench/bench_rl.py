@@ -195,7 +195,7 @@ def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[fl
     row = {"task": task, "reward": reward, "n_seeds": n if task != "all" else min(len(m) for m in per_task),
            "budget": int(steps[-1]), "final_success_iqm": round(curve[-1], 3), "ci_lo": round(lo, 3),
            "ci_hi": round(hi, 3), "steps_to_50": first_step(steps, curve, 0.5), "steps_to_80": first_step(steps, curve, 0.8)}  # fmt: skip
-    return row, (steps, curve, band, n)
+    return row, (steps, curve, band, n, tuple(len(m) for m in per_task))
 
 
 def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tuple[str, str]:
@@ -204,10 +204,12 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
     the final 95 % intervals not overlap (``above``/``below``/``overlap``)?"""
     if reward == against or (task, against) not in curves:
         return "—", "—"
-    (s_a, c_a, _, _), (s_b, c_b, _, _) = curves[(task, reward)], curves[(task, against)]
+    (s_a, c_a, _, _, k_a), (s_b, c_b, _, _, k_b) = curves[(task, reward)], curves[(task, against)]
     shared = sorted(set(s_a) & set(s_b))
     if not shared:  # the agent suite: evaluations at different steps (episode boundaries vs exact multiples)
         return "— (different eval steps)", "—"
+    if k_a != k_b:  # pooled over tasks, runs per task differ: the pooled IQMs weight the tasks differently
+        return "— (unequal runs per task)", "—"
     half = [x for x in shared if x >= shared[-1] / 2]
     above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)
     a, b = rows[(task, reward)], rows[(task, against)]
@@ -280,7 +282,7 @@ def plot(curves: dict, path: Path) -> None:
     cols = min(3, len(tasks))
     rows = -(-len(tasks) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False)
-    for (task, reward), (steps, curve, band, n) in sorted(curves.items()):
+    for (task, reward), (steps, curve, band, n, _) in sorted(curves.items()):
         ax = axes.flat[tasks.index(task)]
         ax.plot(steps, curve, label=f"{reward} (n={n})", color=colour[reward])
         ax.fill_between(steps, band[:, 0], band[:, 1], color=colour[reward], alpha=0.12)

@@ -86,6 +86,22 @@ def test_pooled_rows_compare_intervals_when_one_task_has_a_single_seed(tmp_path,
     assert "≥ 1 per task, 4 runs" in all_row and all_row.endswith("| yes | above |")  # 4 pooled runs vs 4
 
 
+def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, bench_rl):
+    """hold_r with 3 runs on the task it solves and 2 on the one it fails would outweigh sparse's 3 and 3."""
+    for seed in range(3):
+        write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0.9, 0.9])
+        write_run(tmp_path, "a-v3", "hold_r", seed, [0, 0.5, 1.0, 1.0, 1.0])
+        write_run(tmp_path, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])
+    for seed in range(2):
+        write_run(tmp_path, "b-v3", "hold_r", seed, [0, 0, 0, 0, 0])
+    bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
+    table = (tmp_path / "summary.md").read_text().splitlines()
+    all_row = next(x for x in table if x.startswith("| all | hold_r |"))
+    assert "≥ 2 per task, 5 runs" in all_row and all_row.endswith("| — (unequal runs per task) | — |")
+    a_row = next(x for x in table if x.startswith("| a-v3 | hold_r |"))
+    assert a_row.endswith("| yes | above |")  # per task the comparison stands
+
+
 def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, bench_rl):
     """A run killed after its step-0 evaluation (eval.csv, no checkpoint.pt) is rerun with --resume, which
     `vidreward rl` needs to take the folder; its evidence is copied from the rerun's eval.csv."""
