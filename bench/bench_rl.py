@@ -208,7 +208,7 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
     shared = sorted(set(s_a) & set(s_b))
     if not shared:  # the agent suite: evaluations at different steps (episode boundaries vs exact multiples)
         return "— (different eval steps)", "—"
-    if k_a != k_b:  # pooled over tasks, runs per task differ: the pooled IQMs weight the tasks differently
+    if task == "all" and k_a != k_b:  # pooled over tasks, runs per task differ: the pooled IQMs weight the tasks differently
         return "— (unequal runs per task)", "—"
     half = [x for x in shared if x >= shared[-1] / 2]
     above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)

@@ -100,6 +100,8 @@ def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, bench_
     assert "≥ 2 per task, 5 runs" in all_row and all_row.endswith("| — (unequal runs per task) | — |")
     a_row = next(x for x in table if x.startswith("| a-v3 | hold_r |"))
     assert a_row.endswith("| yes | above |")  # per task the comparison stands
+    b_row = next(x for x in table if x.startswith("| b-v3 | hold_r |"))
+    assert b_row.endswith("| no | overlap |")  # 2 seeds against 3 on one task: still compared
 
 
 def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, bench_rl):
