@@ -187,15 +187,15 @@ def success_matrix(runs: list[list[dict]], steps: list[float]) -> np.ndarray:
 
 def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[float]) -> tuple[dict, tuple]:
     """The summary row and the IQM curve with its 95 % band of one reward on one task (or on all tasks together:
-    ``per_task`` then holds one (runs, steps) matrix per task)."""
+    ``per_task`` then holds one (runs, steps) matrix per task); the curve carries the runs per task."""
     curve = np.array([iqm(np.concatenate([m[:, j] for m in per_task])) for j in range(len(steps))])
     band = np.array([stratified_bootstrap_ci([m[:, j] for m in per_task], reps=500, seed=j) for j in range(len(steps))])
     lo, hi = stratified_bootstrap_ci([m[:, -1] for m in per_task])
-    n = sum(len(m) for m in per_task)
-    row = {"task": task, "reward": reward, "n_seeds": n if task != "all" else min(len(m) for m in per_task),
+    runs = tuple(len(m) for m in per_task)
+    row = {"task": task, "reward": reward, "n_seeds": sum(runs) if task != "all" else min(runs),
            "budget": int(steps[-1]), "final_success_iqm": round(curve[-1], 3), "ci_lo": round(lo, 3),
            "ci_hi": round(hi, 3), "steps_to_50": first_step(steps, curve, 0.5), "steps_to_80": first_step(steps, curve, 0.8)}  # fmt: skip
-    return row, (steps, curve, band, n, tuple(len(m) for m in per_task))
+    return row, (steps, curve, band, runs)
 
 
 def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tuple[str, str]:
@@ -204,7 +204,7 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
     the final 95 % intervals not overlap (``above``/``below``/``overlap``)?"""
     if reward == against or (task, against) not in curves:
         return "—", "—"
-    (s_a, c_a, _, _, k_a), (s_b, c_b, _, _, k_b) = curves[(task, reward)], curves[(task, against)]
+    (s_a, c_a, _, k_a), (s_b, c_b, _, k_b) = curves[(task, reward)], curves[(task, against)]
     shared = sorted(set(s_a) & set(s_b))
     if not shared:  # the agent suite: evaluations at different steps (episode boundaries vs exact multiples)
         return "— (different eval steps)", "—"
@@ -213,7 +213,7 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
     half = [x for x in shared if x >= shared[-1] / 2]
     above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)
     a, b = rows[(task, reward)], rows[(task, against)]
-    if min(curves[(task, reward)][3], curves[(task, against)][3]) < 2:  # runs behind each interval (all: pooled)
+    if min(sum(k_a), sum(k_b)) < 2:  # runs behind each interval (all: pooled)
         return ("yes" if above else "no"), "— (1 seed)"
     apart = "above" if a["ci_lo"] > b["ci_hi"] else "below" if a["ci_hi"] < b["ci_lo"] else "overlap"
     return ("yes" if above else "no"), apart
@@ -258,7 +258,7 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     header, rest = lines[:], []
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
-        seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {curves[('all', r['reward'])][3]} runs"
+        seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {sum(curves[('all', r['reward'])][3])} runs"
         above, apart = versus(curves, by_key, r["task"], r["reward"], against)
         line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
                 f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} |")  # fmt: skip
@@ -282,9 +282,9 @@ def plot(curves: dict, path: Path) -> None:
     cols = min(3, len(tasks))
     rows = -(-len(tasks) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False)
-    for (task, reward), (steps, curve, band, n, _) in sorted(curves.items()):
+    for (task, reward), (steps, curve, band, runs) in sorted(curves.items()):
         ax = axes.flat[tasks.index(task)]
-        ax.plot(steps, curve, label=f"{reward} (n={n})", color=colour[reward])
+        ax.plot(steps, curve, label=f"{reward} (n={sum(runs)})", color=colour[reward])
         ax.fill_between(steps, band[:, 0], band[:, 1], color=colour[reward], alpha=0.12)
         ax.set_title("all tasks (IQM over every run)" if task == "all" else task)
         ax.set_xlabel("env steps")
