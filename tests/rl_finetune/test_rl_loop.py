@@ -121,3 +121,20 @@ def test_pixel_agent_evaluations_render_with_no_eval_learned_return(tmp_path):
     assert main(["rl", *COMMON, "--steps", "100", "--reward", "sparse", "--agent", "drqv2", "--no-eval-learned-return",
                  "--output", str(out)]) == 0  # fmt: skip
     assert [r["step"] for r in rows(out / "eval.csv")] == ["0", "100"]
+
+
+def test_resume_refuses_other_settings_and_keeps_the_saved_config(tmp_path, capsys):
+    out = tmp_path / "o"
+    args = ["rl", *COMMON, "--steps", "100", "--reward", "oracle", "--output", str(out)]
+    assert main(args) == 0
+    saved = (out / "config.yaml").read_text()
+    assert main([*args, "--resume", "--critic-layer-norm"]) == 2
+    assert "--resume with other settings than the run in" in capsys.readouterr().err
+    assert main([*args, "--resume", "--horizon", "40", "--gamma", "0.9"]) == 2
+    err = capsys.readouterr().err
+    assert "horizon 50 -> 40" in err and "gamma 0.99 -> 0.9" in err
+    assert (out / "config.yaml").read_text() == saved  # the refused runs wrote nothing
+    assert [r["step"] for r in rows(out / "eval.csv")] == ["0", "100"]
+    # How long and where it runs may change: more steps on another thread count continue the run.
+    assert main([*args, "--steps", "200", "--resume", "--threads", "2"]) == 0  # the last --steps counts
+    assert [r["step"] for r in rows(out / "eval.csv")] == ["0", "100", "200"]

@@ -110,6 +110,28 @@ class RLConfig:
             self.n_step = 3
 
 
+# What a resumed run may change: how long and where it runs, what it logs; not what it learns or measures.
+RESUMABLE = ("steps", "resume", "threads", "device", "log_every", "eval_learned_return", "export_lerobot")
+
+
+def config_record(cfg: RLConfig) -> dict:
+    """``cfg`` as ``config.yaml`` holds it (paths as strings)."""
+    return {k: str(v) if isinstance(v, Path) else ([str(x) for x in v] if isinstance(v, list) else v)
+            for k, v in asdict(cfg).items()}  # fmt: skip
+
+
+def check_resumable(cfg: RLConfig) -> None:
+    """Refuse a ``--resume`` whose settings differ from the saved run's beyond ``RESUMABLE`` (its checkpoint and
+    replay were made under those settings)."""
+    path = cfg.output / "config.yaml"
+    if not path.exists():
+        return
+    saved, now = yaml.safe_load(path.read_text()), config_record(cfg)
+    changed = [f"{k} {saved[k]!r} -> {now[k]!r}" for k in saved if k in now and k not in RESUMABLE and saved[k] != now[k]]
+    if changed:
+        raise ValueError(f"--resume with other settings than the run in {cfg.output}: {', '.join(changed)}")
+
+
 class Workspace:
     def __init__(self, cfg: RLConfig):
         self.cfg = cfg
@@ -117,6 +139,8 @@ class Workspace:
         self.resumed = cfg.resume and (out / "checkpoint.pt").exists()
         if not self.resumed and (out / "eval.csv").exists() and not cfg.resume:
             raise FileExistsError(f"{out} already holds a run; pass --resume to continue it")
+        if self.resumed:
+            check_resumable(cfg)
         torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
@@ -264,9 +288,7 @@ class Workspace:
     # --- the run ------------------------------------------------------------------------------------------
     def run(self) -> dict:
         cfg, out = self.cfg, self.cfg.output
-        (out / "config.yaml").write_text(yaml.safe_dump({k: str(v) if isinstance(v, Path) else
-                                                         ([str(x) for x in v] if isinstance(v, list) else v)
-                                                         for k, v in asdict(cfg).items()}, sort_keys=False))  # fmt: skip
+        (out / "config.yaml").write_text(yaml.safe_dump(config_record(cfg), sort_keys=False))
         if self.resumed:
             self.load()
         self._t_start, self._step_start = time.time(), self.step
