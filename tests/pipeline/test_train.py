@@ -1,5 +1,6 @@
 import csv
 import os
+import shutil
 import subprocess
 import sys
 
@@ -121,6 +122,25 @@ def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path)
     b = torch.load(tmp_path / "part" / "hold_r" / "last.pt", weights_only=False)["model"]
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6)
+    # A changed recipe is refused in one line before anything is written; steps, threads and the like may change.
+    saved = (tmp_path / "part" / "hold_r" / "config.yaml").read_text()
+    with pytest.raises(ValueError, match=r"other settings than the model in .*hold_r: lr 0.0003 -> 0.001, seed 0 -> 1"):
+        run_train(TrainConfig(output=tmp_path / "part", steps=12, resume=True, **{**base, "lr": 1e-3, "seed": 1}))
+    assert (tmp_path / "part" / "hold_r" / "config.yaml").read_text() == saved
+    assert len(rows(tmp_path / "part" / "hold_r" / "metrics.csv")) == 2
+
+
+def test_resume_refuses_other_shards(shards, tmp_path):
+    root, clips = shards
+    base = dict(models=["hold_r"], val_every=5, **TINY)
+    run_train(TrainConfig(shards=root, output=tmp_path / "run", steps=5, **base))
+    other = write_frame_shards(tmp_path / "other", {c: clips[c][:-1] for c in clips},
+                               {c: "a" for c in clips}, {c: ("validation" if c >= "clip08" else "train") for c in clips})  # fmt: skip
+    with pytest.raises(ValueError, match=r"manifest fingerprint \w+ -> \w+ \(other shards\)"):
+        run_train(TrainConfig(shards=other, output=tmp_path / "run", steps=10, resume=True, **base))
+    moved = shutil.copytree(root, tmp_path / "moved")  # the same shards in another folder resume
+    run_train(TrainConfig(shards=moved, output=tmp_path / "run", steps=10, resume=True, **base))
+    assert [r["step"] for r in rows(tmp_path / "run" / "hold_r" / "metrics.csv")] == ["5", "10"]
 
 
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(shards, tmp_path, monkeypatch):

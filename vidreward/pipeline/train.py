@@ -136,6 +136,33 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
         raise ValueError(f"{path} was trained with {flags}; resume with the same flags")
 
 
+# Train settings a resume may change: how long and where it runs, not what it trains on or how. The shards folder may
+# move (the manifest fingerprint must match instead); the model config has its own check above.
+RESUMABLE = ("steps", "model_steps", "models", "resume", "force", "threads", "jobs", "device", "num_workers",
+             "output", "shards", "pretrained_path")  # fmt: skip
+
+
+def train_record(cfg: TrainConfig) -> dict:
+    """``cfg`` as ``config.yaml``'s ``train`` entry holds it (paths as strings)."""
+    return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}
+
+
+def check_resumable_settings(out: Path, cfg: TrainConfig, fingerprint: str) -> None:
+    """Refuse, in one line, to resume a model whose saved ``config.yaml`` was trained with other train settings
+    (learning rate, seed, batch shape, held-out labels, ...) or on another manifest than ``cfg`` gives: the
+    checkpoint would go on under a silently changed recipe, and ``config.yaml`` would then describe neither."""
+    path = out / "config.yaml"
+    if not path.exists():
+        return
+    saved = yaml.safe_load(path.read_text()) or {}
+    was, now = saved.get("train", {}), train_record(cfg)
+    changed = [f"{k} {was[k]!r} -> {now[k]!r}" for k in was if k in now and k not in RESUMABLE and was[k] != now[k]]
+    if saved.get("manifest_fingerprint") not in (None, fingerprint):
+        changed.append(f"manifest fingerprint {saved['manifest_fingerprint']} -> {fingerprint} (other shards)")
+    if changed:
+        raise ValueError(f"--resume with other settings than the model in {out}: {', '.join(changed)}")
+
+
 def flatten(d: dict, prefix: str = "") -> dict:
     out = {}
     for k, v in d.items():
@@ -250,6 +277,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resumed is not None:
         check_resumable(last_path, resumed.get("model_config", {}), mcfg)
+        check_resumable_settings(out, cfg, shards.fingerprint())
         model.load_state_dict(resumed["model"])
         opt.load_state_dict(resumed["optimizer"])
         start, best = resumed["step"], resumed["best"]
@@ -261,7 +289,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
         log.info("%s: frozen %s trunk, %d cached frame features; image augmentation off", name, cfg.encoder, len(cache))
         cache.computed = 0  # from here on: misses
     if rank == 0:
-        meta = {"model": name, "train": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()},
+        meta = {"model": name, "train": train_record(cfg),
                 "model_config": model.cfg.to_dict(), "git_commit": git_commit(),
                 "manifest_fingerprint": shards.fingerprint(), "train_clips": len(train_ids), "val_clips": len(val_ids),
                 "train_labels": sorted(set(clip_classes(shards.clips.set_index("clip_id").loc[train_ids]))),
