@@ -36,3 +36,8 @@ def quality_table():
 
     sys.path.insert(0, str(REPO / "bench"))  # it imports its sibling eval_table, as when run as a script
     return load_script("quality_table")
+
+
+@pytest.fixture(scope="module")
+def perturbed():
+    return load_script("perturbed_rollouts")

@@ -1,0 +1,44 @@
+"""bench/perturbed_rollouts.py: noisy-expert and uniform-action episodes written as an RL run folder."""
+
+import csv
+
+import numpy as np
+import pytest
+
+
+def test_noise_levels_parse_and_bad_ones_are_named(perturbed):
+    assert perturbed.parse_noise("0,0.5,random") == [0.0, 0.5, "random"]
+    with pytest.raises(ValueError, match="'lots' is neither a number nor 'random'"):
+        perturbed.parse_noise("0,lots")
+    with pytest.raises(ValueError, match="'-1' is negative"):
+        perturbed.parse_noise("-1")
+
+
+def test_actions_are_the_expert_plus_noise_or_uniform(perturbed):
+    class Const:
+        def get_action(self, obs):
+            return np.array([2.0, 0.5, -0.5, 0.0])
+
+    rng, obs = np.random.default_rng(0), np.zeros((2, 39))
+    np.testing.assert_array_equal(perturbed.act([Const(), Const()], obs, 0.0, rng), [[1.0, 0.5, -0.5, 0.0]] * 2)
+    noisy = np.stack([perturbed.act([Const()], obs[:1], 0.5, rng)[0] for _ in range(400)])
+    assert (np.abs(noisy) <= 1).all() and noisy[:, 1].std() == pytest.approx(0.5, rel=0.15)
+    assert noisy[:, 1].mean() == pytest.approx(0.5, abs=0.08)
+    uni = perturbed.act([Const()] * 2, obs, "random", rng)
+    assert uni.shape == (2, 4) and uni.dtype == np.float32 and (np.abs(uni) <= 1).all()
+
+
+def test_rollouts_form_a_run_folder_the_alignment_script_scores(tmp_path, perturbed, alignment, expert_shards):
+    out = tmp_path / "reach-v3"
+    spec = {"camera": "corner", "size": 32, "horizon": 6}
+    perturbed.rollouts("reach-v3", [0.0, "random"], 2, 7, spec, out, [str(expert_shards)])
+    eps = list(csv.DictReader((out / "episodes.csv").open()))
+    assert [(e["episode"], e["noise"]) for e in eps] == [("0", "0.0"), ("1", "0.0"), ("2", "random"), ("3", "random")]
+    data = np.load(out / "replay.npz")
+    assert data["next_frame"].shape == (4 * 6, 32, 32, 3) and sorted(data["reset_ids"]) == [0, 1, 2, 3]
+    # The dense return of each episode is the sum of its stored rewards.
+    for e in eps:
+        m = data["episode"] == int(e["episode"])
+        assert m.sum() == 6 and float(e["return"]) == pytest.approx(data["env_reward"][m].sum(), abs=0.01)
+    rows = alignment.analyse(out, ["pixel"], None, None)
+    assert rows[0]["collected_under"] == "perturbed_expert" and rows[0]["transitions"] == 24
