@@ -15,7 +15,8 @@ selected test. Both are reported, with the reward each buffer was collected unde
     MUJOCO_GL=egl .venv/bin/python bench/reward_alignment.py \
         bench/results/rl-work/rl/faucet-close-v3/*/seed0 --output docs/results/rl-alignment
 
-writes ``OUT/alignment.csv`` and ``OUT/alignment.md`` (with the reward run whose models scored each row;
+writes ``OUT/alignment.csv``, ``OUT/alignment.md`` and ``OUT/episodes.csv`` (each reward's per-episode mean and last
+value beside the dense return) (with the reward run whose models scored each row;
 ``--reward-run`` scores the same buffers with another run's models).
 """
 
@@ -87,9 +88,28 @@ def success_auroc(x: np.ndarray, success: np.ndarray) -> float:
     return float((ranks[success].sum() - pos * (pos + 1) / 2) / (pos * (n - pos)))
 
 
-def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shards: list[Path] | None) -> list[dict]:
+def episode_rows(cfg: dict, data: dict, scores: dict) -> list[dict]:
+    """Per episode and reward: the reward's mean and last value beside the episode's dense return and success, so a
+    reader can ask whether a reward ranks whole episodes the way the task does (expert above aimless, say)."""
+    rows, episode = [], data["episode"]
+    for e in np.unique(episode):
+        m = episode == e
+        last = np.flatnonzero(m)[np.argmax(data["t"][m])]
+        for name, r in scores.items():
+            rows.append({"task": cfg["task"], "collected_under": cfg["reward"], "seed": cfg["seed"], "episode": int(e),
+                         "reward": name, "mean": round(float(r[m].mean()), 5), "last": round(float(r[last]), 5),
+                         "dense_return": round(float(data["env_reward"][m].sum()), 2),
+                         "success": int(data["success"][m].any())})  # fmt: skip
+    return rows
+
+
+def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shards: list[Path] | None,
+            episodes: list[dict] | None = None) -> list[dict]:
+    """One row per reward for ``run``; ``episodes``, when given, is extended with ``episode_rows``."""
     cfg, data, scores = load_run(run, rewards, reward_run, expert_shards)
     env_r, episode = data["env_reward"], data["episode"]
+    if episodes is not None:
+        episodes += episode_rows(cfg, data, scores)
     rows = []
     for name, r in scores.items():
         model_run = "-" if name in BASELINE_REWARDS else str(cfg["scored_by"])
@@ -115,19 +135,20 @@ def main() -> None:
         if name not in REWARDS:
             ap.error(f"--rewards: {name!r} is not one of {', '.join(REWARDS)}")
     shards = [Path(p) for p in a.expert_shards.split(",")] if a.expert_shards else None
-    rows = []
+    rows, episodes = [], []
     for run in a.runs:
         try:
-            rows += analyse(run, a.rewards.split(","), a.reward_run, shards)
+            rows += analyse(run, a.rewards.split(","), a.reward_run, shards, episodes)
         except (ValueError, FileNotFoundError, KeyError) as e:
             print(f"skipping {run}: {e}", file=sys.stderr)
     if not rows:
         sys.exit("no run could be analysed")
     a.output.mkdir(parents=True, exist_ok=True)
-    with (a.output / "alignment.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    for name, table in (("alignment.csv", rows), ("episodes.csv", episodes)):
+        with (a.output / name).open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(table[0]))
+            w.writeheader()
+            w.writerows(table)
     head = "| task | buffer collected under | seed | reward scored | model run | transitions | success frac | Spearman vs dense, pooled | within episodes | success AUROC |"
     lines = [head, "|" + "---|" * 10]
     lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['model_run']} | {r['transitions']} | "
