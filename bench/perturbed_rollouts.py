@@ -4,8 +4,10 @@
 RL policies visit on a task they never trained on, while offline eval on expert clips did not show it. Those
 buffers cost an RL run each (12-20 min here). This script makes states of the same kind in a minute or two: each
 episode plays the expert with per-step action noise N(0, sigma^2) (clipped to [-1, 1]; sigma cycles over
-``--noise``, ``random`` meaning uniform actions as in SAC's warm-up), so the episodes range from expert to
-aimless, and the dense reward varies both across and within them. The frames come through the RL stage's own
+``--noise``; ``random``: uniform actions as in SAC's warm-up; ``drift``: one uniform action drawn per episode and
+held, plus N(0, 0.3) per step, as an untrained actor whose mean barely depends on the state sends the arm one way to
+the edge of the workspace), so the episodes range from expert to aimless, and the dense reward varies both across
+and within them. The frames come through the RL stage's own
 ``VecEnv`` (same camera, size and JPEG round trip as the frames a policy is rewarded on) and are written as an RL
 run folder (``replay.npz`` + ``config.yaml``) that ``reward_alignment.py`` scores like any other::
 
@@ -36,28 +38,34 @@ from vidreward.datasets.metaworld_render import expert_policy  # noqa: E402
 from vidreward.rl_finetune.envs import EnvSpec, VecEnv  # noqa: E402
 from vidreward.rl_finetune.replay import ReplayBuffer  # noqa: E402
 
+AIMLESS = ("random", "drift")  # noise levels that ignore the expert
+
 
 def parse_noise(text: str) -> list[float | str]:
     """``"0,0.5,random"`` -> ``[0.0, 0.5, "random"]``; one line naming a bad entry."""
     out = []
     for x in text.split(","):
-        if x == "random":
+        if x in AIMLESS:
             out.append(x)
             continue
         try:
             v = float(x)
         except ValueError:
-            raise ValueError(f"--noise: {x!r} is neither a number nor 'random'") from None
+            raise ValueError(f"--noise: {x!r} is neither a number nor one of {', '.join(AIMLESS)}") from None
         if v < 0:
             raise ValueError(f"--noise: {x!r} is negative")
         out.append(v)
     return out
 
 
-def act(policies: list, obs: np.ndarray, noise: float | str, rng: np.random.Generator) -> np.ndarray:
-    """One action per env: the expert's plus N(0, noise^2), or uniform for ``"random"``; clipped to [-1, 1]."""
+def act(policies: list, obs: np.ndarray, noise: float | str, rng: np.random.Generator,
+        held: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """One action per env: the expert's plus N(0, noise^2), uniform for ``"random"``, or ``held`` (E, 4) plus
+    N(0, 0.3^2) for ``"drift"``; clipped to [-1, 1]."""
     if noise == "random":
         return rng.uniform(-1, 1, (len(obs), 4)).astype(np.float32)
+    if noise == "drift":
+        return np.clip(held + rng.normal(0, 0.3, held.shape), -1, 1).astype(np.float32)
     a = np.stack([np.clip(p.get_action(o), -1, 1) for p, o in zip(policies, obs)])
     return np.clip(a + rng.normal(0, noise, a.shape), -1, 1).astype(np.float32) if noise else a.astype(np.float32)
 
@@ -81,8 +89,9 @@ def rollouts(task: str, noise: list, episodes: int, seed: int, spec_kw: dict, ou
                 ep += E
                 buf.start_episodes(ids.tolist(), frame)
                 ret, succ = np.zeros(E), np.zeros(E, bool)
+                held = rng.uniform(-1, 1, (E, 4))
                 for t in range(spec.horizon):
-                    action = act(policies, state, level, rng)
+                    action = act(policies, state, level, rng, held)
                     nxt, env_r, success, next_frame = env.step(action)
                     buf.add(state, action, nxt, next_frame, env_r, env_r, success, t, ids)
                     ret, succ, state = ret + env_r, succ | success, nxt
@@ -111,7 +120,7 @@ def main() -> None:
     warnings.filterwarnings("ignore", message="Constant", module="metaworld.policies.policy")  # every expert step
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", required=True, help="comma-separated Meta-World v3 tasks with a scripted expert")
-    ap.add_argument("--noise", default="0,0.3,0.6,1.0,random", help="per-episode action noise levels (std), cycled")
+    ap.add_argument("--noise", default="0,0.3,0.6,1.0,random,drift", help="per-episode action noise levels (std), cycled")
     ap.add_argument("--episodes", type=int, default=8, help="episodes per noise level (rounded up to the 2 envs)")
     ap.add_argument("--seed", type=int, default=500, help="env seeds start here (RL runs use seeds 0-2 and up to +1000)")
     ap.add_argument("--camera", default="corner")

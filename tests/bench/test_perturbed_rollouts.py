@@ -8,7 +8,8 @@ import pytest
 
 def test_noise_levels_parse_and_bad_ones_are_named(perturbed):
     assert perturbed.parse_noise("0,0.5,random") == [0.0, 0.5, "random"]
-    with pytest.raises(ValueError, match="'lots' is neither a number nor 'random'"):
+    assert perturbed.parse_noise("drift") == ["drift"]
+    with pytest.raises(ValueError, match="'lots' is neither a number nor one of random, drift"):
         perturbed.parse_noise("0,lots")
     with pytest.raises(ValueError, match="'-1' is negative"):
         perturbed.parse_noise("-1")
@@ -26,6 +27,9 @@ def test_actions_are_the_expert_plus_noise_or_uniform(perturbed):
     assert noisy[:, 1].mean() == pytest.approx(0.5, abs=0.08)
     uni = perturbed.act([Const()] * 2, obs, "random", rng)
     assert uni.shape == (2, 4) and uni.dtype == np.float32 and (np.abs(uni) <= 1).all()
+    held = np.array([[0.5, -0.5, 0.0, 0.0]])
+    drift = np.stack([perturbed.act([Const()], obs[:1], "drift", rng, held)[0] for _ in range(400)])
+    np.testing.assert_allclose(drift.mean(0), held[0], atol=0.06)  # the held action, not the expert's
 
 
 def test_rollouts_form_a_run_folder_the_alignment_script_scores(tmp_path, perturbed, alignment, expert_shards):
