@@ -5,7 +5,8 @@ RL runs' replay buffers (``replay.npz`` of runs that rendered their frames), sco
 frozen reward exactly as the RL stage would (same goal frame from the expert shards, same reward forms; the
 D term of Rank2Reward is left out: it changes during a run) and reports, per run and reward, the Spearman
 correlation with Meta-World's dense reward of the same transitions, pooled over the run and averaged within
-episodes (does the reward rise when the task's reward rises during one episode?), and the AUROC of the reward
+episodes (does the reward rise when the task's reward rises during one episode?), the same within-episode
+correlation with the hand's displacement from its start position (a progress shortcut), and the AUROC of the reward
 for transitions in a success state against the others (where the buffer holds both).
 
 The policy that collected a buffer was trained on one of these rewards, so on its own buffer a reward is
@@ -79,6 +80,19 @@ def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shar
     return cfg, data, scores
 
 
+def hand_displacement(data: dict) -> np.ndarray:
+    """Per transition: how far the hand (``next_state[:3]``) is from where it was at its episode's first step
+    (``state[:3]`` of its earliest stored step), in metres. Expert clips all start from one hand pose, so a reward can
+    learn "the arm has moved far" as progress; a reward that tracks this on off-expert states has learned that
+    shortcut."""
+    episode, t = data["episode"], data["t"]
+    order = np.lexsort((t, episode))
+    heads = order[np.r_[True, episode[order][1:] != episode[order][:-1]]]  # each episode's earliest step
+    first = {int(episode[i]): data["state"][i, :3] for i in heads}
+    start = np.stack([first[int(e)] for e in episode])
+    return np.linalg.norm(data["next_state"][:, :3] - start, axis=1)
+
+
 def success_auroc(x: np.ndarray, success: np.ndarray) -> float:
     """P(reward of a success transition > reward of a failure one), ties half; NaN without both kinds."""
     pos, n = int(success.sum()), len(success)
@@ -108,6 +122,7 @@ def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shard
     """One row per reward for ``run``; ``episodes``, when given, is extended with ``episode_rows``."""
     cfg, data, scores = load_run(run, rewards, reward_run, expert_shards)
     env_r, episode = data["env_reward"], data["episode"]
+    disp = hand_displacement(data)
     if episodes is not None:
         episodes += episode_rows(cfg, data, scores)
     rows = []
@@ -118,6 +133,7 @@ def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shard
                      "transitions": len(r), "success_frac": round(float(data["success"].mean()), 4),
                      "spearman_pooled": round(float(spearmanr(r, env_r).statistic), 3),
                      "spearman_within_episode": round(within_episode(r, env_r, episode), 3),
+                     "displacement_within_episode": round(within_episode(r, disp, episode), 3),
                      "success_auroc": round(success_auroc(r, data["success"].astype(bool)), 3)})  # fmt: skip
         print(rows[-1], flush=True)
     return rows
@@ -149,10 +165,12 @@ def main() -> None:
             w = csv.DictWriter(f, fieldnames=list(table[0]))
             w.writeheader()
             w.writerows(table)
-    head = "| task | buffer collected under | seed | reward scored | model run | transitions | success frac | Spearman vs dense, pooled | within episodes | success AUROC |"
-    lines = [head, "|" + "---|" * 10]
+    head = ("| task | buffer collected under | seed | reward scored | model run | transitions | success frac | "
+            "Spearman vs dense, pooled | within episodes | vs hand displacement, within episodes | success AUROC |")
+    lines = [head, "|" + "---|" * 11]
     lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['model_run']} | {r['transitions']} | "
-              f"{r['success_frac']} | {r['spearman_pooled']:.2f} | {r['spearman_within_episode']:.2f} | {r['success_auroc']:.2f} |" for r in rows]  # fmt: skip
+              f"{r['success_frac']} | {r['spearman_pooled']:.2f} | {r['spearman_within_episode']:.2f} | "
+              f"{r['displacement_within_episode']:.2f} | {r['success_auroc']:.2f} |" for r in rows]  # fmt: skip
     (a.output / "alignment.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -39,3 +39,13 @@ def test_scores_a_real_runs_replay_frames_and_refuses_a_run_without_frames(tmp_p
     assert main([*common, "--reward", "sparse", "--output", str(sparse)]) == 0
     with pytest.raises(ValueError, match="no frames"):
         alignment.analyse(sparse, ["pixel"], None, None)
+
+
+def test_hand_displacement_is_measured_from_each_episodes_first_step(alignment):
+    state = np.zeros((4, 39), np.float32)
+    nxt = np.zeros((4, 39), np.float32)
+    state[2, :3] = [9, 9, 9]  # episode 0's second step: not its start
+    nxt[:, :3] = [[0, 0, 1], [1, 1, 3], [3, 0, 0], [1, 5, 1]]
+    data = {"episode": np.array([0, 1, 0, 1]), "t": np.array([0, 0, 1, 1]), "state": state, "next_state": nxt}
+    data["state"][1, :3] = [1, 1, 1]  # episode 1 starts at (1, 1, 1), episode 0 at the origin
+    np.testing.assert_allclose(alignment.hand_displacement(data), [1.0, 2.0, 3.0, 4.0])

@@ -255,3 +255,23 @@ def test_render_flag_errors(tmp_path):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], fps=10, lerobot=tmp_path / "lr")
     with pytest.raises(ValueError, match="nothing to render"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=[], views=0)
+
+
+def test_start_offset_moves_the_hands_start_and_nothing_else(tmp_path):
+    """--start-offset: the episode starts with the hand elsewhere (within the offset per axis), the expert still
+    succeeds, the demonstrator's own draws (speed) are those of the unoffset episode, and the last retry
+    (attempt 4) is the expert from the task's own start."""
+    import pytest
+
+    from vidreward.pipeline.render_demos import rollout
+
+    kw = dict(output=tmp_path, tasks=["drawer-close-v3"], cameras=["corner"], size=32, speed_range=(0.3, 0.6))
+    plain, moved = RenderConfig(**kw), RenderConfig(**kw, start_offset=0.1)
+    a, b = (rollout("drawer-close-v3", 0, 11, 0, c, render=False) for c in (plain, moved))
+    assert a is not None and b is not None and b["speed"] == a["speed"]
+    shift = np.abs(b["states"][0][:3] - a["states"][0][:3])
+    assert shift.max() > 0.01 and (shift < 0.1 + 0.01).all()  # the mocap reaches its target within ~5 mm
+    last = rollout("drawer-close-v3", 0, 11, 4, moved, render=False)
+    np.testing.assert_allclose(last["states"][0], rollout("drawer-close-v3", 0, 11, 4, plain, render=False)["states"][0])
+    with pytest.raises(ValueError, match="start-offset"):
+        RenderConfig(**kw, start_offset=0.5)

@@ -61,6 +61,8 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--speed-range", type=speed_range, default=(1.0, 1.0),
                    help="lo,hi: per-episode demonstrator speed (motion scaled by U(lo, hi)); 1,1 = full speed")  # fmt: skip
     p.add_argument("--pause-prob", type=float, default=0.0, help="per-step chance of a 2-8 step hesitation")
+    p.add_argument("--start-offset", type=float, default=0.0,
+                   help="per-episode offset (m, each axis U(-o, o)) of the hand's start position")  # fmt: skip
     p.add_argument("--views", type=int, default=0,
                    help="also render V random free-camera views per episode (ranges: VIEW_RANGES; per pose group)")
     p.add_argument("--hand-views", type=int, default=0,
@@ -84,7 +86,8 @@ def _render_demos(p: argparse.ArgumentParser):
         cfg = RenderConfig(
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
             camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
-            episodes_per_pose=a.episodes_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob, size=a.size,
+            episodes_per_pose=a.episodes_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob,
+            start_offset=a.start_offset, size=a.size,
             views=a.views, hand_views=a.hand_views, appearance=a.appearance, random_fov=a.random_fov, fps=a.fps,
             val_fraction=a.val_fraction, test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip

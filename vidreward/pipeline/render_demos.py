@@ -102,6 +102,9 @@ class RenderConfig:
     speed_range: tuple[float, float] = (1.0, 1.0)  # per-episode demonstrator speed s ~ U(lo, hi): the expert's
     # motion commands (not the gripper) are scaled by s, so clips last about 1/s times longer
     pause_prob: float = 0.0  # per step, the chance the demonstrator hesitates (holds still) for 2-8 steps
+    start_offset: float = 0.0  # per-episode offset (metres, each axis ~ U(-o, o)) of the hand's start position,
+    # within the task's mocap box: clips that all start from one arm pose let a model read progress off how far the
+    # arm has moved from it (``bench/perturbed_rollouts.py``'s drift episodes)
     workers: int = 1
     lerobot: Path | None = None  # also write a LeRobot v3.0 dataset here
 
@@ -132,6 +135,8 @@ class RenderConfig:
             raise ValueError(f"--speed-range must satisfy 0.05 <= lo <= hi <= 1, got {lo},{hi}")
         if not 0.0 <= self.pause_prob < 0.5:
             raise ValueError(f"--pause-prob must be in [0, 0.5), got {self.pause_prob}")
+        if not 0.0 <= self.start_offset <= 0.2:
+            raise ValueError(f"--start-offset must be in [0, 0.2] metres, got {self.start_offset}")
         if self.views < 0 or self.hand_views < 0:
             raise ValueError(f"--views and --hand-views must be >= 0, got {self.views} and {self.hand_views}")
         if not self.cameras and not self.views and not self.hand_views:
@@ -242,6 +247,18 @@ def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
     tmp.replace(path)
 
 
+def offset_hand_start(env, offset: float, rng: np.random.Generator) -> np.ndarray | None:
+    """Move the hand's reset position (``hand_init_pos``, where ``reset`` drives the mocap) by U(-offset, offset)
+    per axis, clipped to the task's mocap box; returns the new position (None when ``offset`` is 0). Its own
+    generator, so the episode's other draws (speed, hesitations) stay those of an unoffset run."""
+    if not offset:
+        return None
+    u = env.unwrapped
+    pos = np.asarray(u.hand_init_pos, np.float64) + rng.uniform(-offset, offset, 3)
+    u.hand_init_pos = np.clip(pos, u.mocap_low, u.mocap_high)
+    return u.hand_init_pos
+
+
 def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig, render: bool) -> dict | None:
     """One attempt at an episode: the expert (at this attempt's speed) from the seeded initial state. With
     ``render``, every view is rendered at every ``80 / fps``-th control step. None when the expert fails."""
@@ -254,6 +271,7 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
     demonstrator = Demonstrator(task, speed, pause_prob, rng)
     max_steps = int(cfg.max_steps / speed / (1 - pause_prob))
     env = make_env(task, seed, max_episode_steps=max_steps + cfg.tail_steps + 1)
+    offset_hand_start(env, cfg.start_offset * (1 - attempt / 4), np.random.default_rng([seed, 29]))
     renderer = FrameRenderer(env, cfg.size, cfg.size) if render else None
     every = int(round(CONTROL_HZ / cfg.fps))
     views = episode_views(cfg, episode, seed)
