@@ -136,12 +136,17 @@ def main() -> None:
         ap.error(str(e))
     if a.episodes < 1:
         ap.error("--episodes must be positive")
+    if a.size < 16:
+        ap.error(f"--size must be at least 16, got {a.size}")
     spec_kw = {"camera": a.camera, "size": a.size, "horizon": a.horizon}
-    for task in a.tasks.split(","):
-        try:
+    tasks = a.tasks.split(",")
+    try:
+        EnvSpec(task=tasks[0], **spec_kw)
+        for task in tasks:
             expert_policy(task)
-        except ValueError as e:
-            ap.error(str(e))
+    except ValueError as e:
+        ap.error(str(e))
+    for task in tasks:
         rollouts(task, noise, a.episodes, a.seed, spec_kw, a.output / task, a.expert_shards.split(","))
 
 

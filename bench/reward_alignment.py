@@ -16,9 +16,9 @@ selected test. Both are reported, with the reward each buffer was collected unde
     MUJOCO_GL=egl .venv/bin/python bench/reward_alignment.py \
         bench/results/rl-work/rl/faucet-close-v3/*/seed0 --output docs/results/rl-alignment
 
-writes ``OUT/alignment.csv``, ``OUT/alignment.md`` and ``OUT/episodes.csv`` (each reward's per-episode mean and last
-value beside the dense return) (with the reward run whose models scored each row;
-``--reward-run`` scores the same buffers with another run's models).
+writes ``OUT/alignment.csv`` and ``OUT/alignment.md`` (with the reward run whose models scored each row;
+``--reward-run`` scores the same buffers with another run's models) and ``OUT/episodes.csv`` (each reward's
+per-episode mean and last value beside the dense return).
 """
 
 from __future__ import annotations

@@ -15,6 +15,19 @@ def test_noise_levels_parse_and_bad_ones_are_named(perturbed):
         perturbed.parse_noise("-1")
 
 
+@pytest.mark.parametrize("flags, message", [
+    (["--camera", "bogus"], "unknown camera 'bogus'"),
+    (["--size", "0"], "--size must be at least 16"),
+    (["--tasks", "reach-v3,nope-v3"], "no scripted expert policy for task 'nope-v3'"),
+])  # fmt: skip
+def test_bad_flags_are_refused_in_one_line_before_any_rollout(perturbed, tmp_path, monkeypatch, capsys, flags, message):
+    argv = ["perturbed_rollouts.py", "--tasks", "reach-v3", "--output", str(tmp_path / "o"), *flags]
+    monkeypatch.setattr("sys.argv", argv)
+    with pytest.raises(SystemExit) as e:
+        perturbed.main()
+    assert e.value.code == 2 and message in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
 def test_actions_are_the_expert_plus_noise_or_uniform(perturbed):
     class Const:
         def get_action(self, obs):

@@ -84,6 +84,10 @@ def test_refuses_existing_output_and_bad_reward(tmp_path, capsys):
     assert "--size" in capsys.readouterr().err
     assert main(["rl", *COMMON, "--reward", "sparse", "--n-step", "0", "--output", str(tmp_path / "z")]) == 2
     assert "--n-step must be at least 1" in capsys.readouterr().err
+    # A camera the envs cannot render is named in one line before any env starts (not an EOFError from a worker).
+    assert main(["rl", *COMMON, "--reward", "sparse", "--camera", "bogus", "--output", str(tmp_path / "c")]) == 2
+    assert "unknown camera 'bogus'; choose from corner," in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
 
 
 def test_state_runs_with_simulator_rewards_render_only_the_recorded_evaluation(tmp_path):

@@ -247,16 +247,14 @@ def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
     tmp.replace(path)
 
 
-def offset_hand_start(env, offset: float, rng: np.random.Generator) -> np.ndarray | None:
+def offset_hand_start(env, offset: float, rng: np.random.Generator) -> None:
     """Move the hand's reset position (``hand_init_pos``, where ``reset`` drives the mocap) by U(-offset, offset)
-    per axis, clipped to the task's mocap box; returns the new position (None when ``offset`` is 0). Its own
-    generator, so the episode's other draws (speed, hesitations) stay those of an unoffset run."""
-    if not offset:
-        return None
-    u = env.unwrapped
-    pos = np.asarray(u.hand_init_pos, np.float64) + rng.uniform(-offset, offset, 3)
-    u.hand_init_pos = np.clip(pos, u.mocap_low, u.mocap_high)
-    return u.hand_init_pos
+    per axis, clipped to the task's mocap box (nothing when ``offset`` is 0). Its own generator, so the episode's
+    other draws (speed, hesitations) stay those of an unoffset run."""
+    if offset:
+        u = env.unwrapped
+        pos = np.asarray(u.hand_init_pos, np.float64) + rng.uniform(-offset, offset, 3)
+        u.hand_init_pos = np.clip(pos, u.mocap_low, u.mocap_high)
 
 
 def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig, render: bool) -> dict | None:

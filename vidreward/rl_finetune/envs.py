@@ -31,6 +31,12 @@ class EnvSpec:
     render_size: int = 128  # rendered like render-demos, then resized to ``size`` like the shard stage
     jpeg_quality: int = 90  # the shards' JPEG round trip (0: raw frames)
 
+    def __post_init__(self) -> None:
+        from vidreward.datasets.metaworld_render import CAMERAS
+
+        if self.camera not in CAMERAS:  # else the env workers die at their first render and the learner sees EOFError
+            raise ValueError(f"unknown camera {self.camera!r}; choose from {', '.join(CAMERAS)}")
+
 
 def _worker(conn, spec: EnvSpec, index: int) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
