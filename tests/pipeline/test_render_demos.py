@@ -275,3 +275,22 @@ def test_start_offset_moves_the_hands_start_and_nothing_else(tmp_path):
     np.testing.assert_allclose(last["states"][0], rollout("drawer-close-v3", 0, 11, 4, plain, render=False)["states"][0])
     with pytest.raises(ValueError, match="start-offset"):
         RenderConfig(**kw, start_offset=0.5)
+
+
+def test_start_anywhere_draws_the_start_from_the_workspace_box(tmp_path):
+    """--start-anywhere: the hand starts at a point of START_BOX that is not a small offset of the task's start
+    (episodes spread over the box), the expert still succeeds, and it cannot be combined with --start-offset."""
+    import pytest
+
+    from vidreward.pipeline.render_demos import START_BOX, rollout
+
+    kw = dict(output=tmp_path, tasks=["reach-v3"], cameras=["corner"], size=32)
+    cfg = RenderConfig(**kw, start_anywhere=True)
+    starts = np.array([rollout("reach-v3", e, 1000 + e, 0, cfg, render=False)["states"][0][:3] for e in range(4)])
+    lo, hi = np.array(START_BOX)
+    assert ((starts > lo - 0.01) & (starts < hi + 0.01)).all()
+    plain = rollout("reach-v3", 0, 1000, 0, RenderConfig(**kw), render=False)["states"][0][:3]
+    assert np.abs(starts - plain).max() > 0.2  # beyond what --start-offset allows
+    assert np.ptp(starts[:, 0]) > 0.2  # not one pose
+    with pytest.raises(ValueError, match="exclude each other"):
+        RenderConfig(**kw, start_anywhere=True, start_offset=0.1)

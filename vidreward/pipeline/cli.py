@@ -63,6 +63,8 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--pause-prob", type=float, default=0.0, help="per-step chance of a 2-8 step hesitation")
     p.add_argument("--start-offset", type=float, default=0.0,
                    help="per-episode offset (m, each axis U(-o, o)) of the hand's start position")  # fmt: skip
+    p.add_argument("--start-anywhere", action="store_true",
+                   help="the hand starts at a uniform point of the workspace (START_BOX), not at the task's start")  # fmt: skip
     p.add_argument("--views", type=int, default=0,
                    help="also render V random free-camera views per episode (ranges: VIEW_RANGES; per pose group)")
     p.add_argument("--hand-views", type=int, default=0,
@@ -87,7 +89,7 @@ def _render_demos(p: argparse.ArgumentParser):
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
             camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
             episodes_per_pose=a.episodes_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob,
-            start_offset=a.start_offset, size=a.size,
+            start_offset=a.start_offset, start_anywhere=a.start_anywhere, size=a.size,
             views=a.views, hand_views=a.hand_views, appearance=a.appearance, random_fov=a.random_fov, fps=a.fps,
             val_fraction=a.val_fraction, test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip

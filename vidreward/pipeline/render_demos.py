@@ -105,6 +105,8 @@ class RenderConfig:
     start_offset: float = 0.0  # per-episode offset (metres, each axis ~ U(-o, o)) of the hand's start position,
     # within the task's mocap box: clips that all start from one arm pose let a model read progress off how far the
     # arm has moved from it (``bench/perturbed_rollouts.py``'s drift episodes)
+    start_anywhere: bool = False  # the hand starts anywhere in START_BOX (uniform), not around the task's own start:
+    # offsets centred on the one start still leave "far from that pose" correlated with time
     workers: int = 1
     lerobot: Path | None = None  # also write a LeRobot v3.0 dataset here
 
@@ -137,6 +139,8 @@ class RenderConfig:
             raise ValueError(f"--pause-prob must be in [0, 0.5), got {self.pause_prob}")
         if not 0.0 <= self.start_offset <= 0.2:
             raise ValueError(f"--start-offset must be in [0, 0.2] metres, got {self.start_offset}")
+        if self.start_anywhere and self.start_offset:
+            raise ValueError("--start-anywhere and --start-offset exclude each other")
         if self.views < 0 or self.hand_views < 0:
             raise ValueError(f"--views and --hand-views must be >= 0, got {self.views} and {self.hand_views}")
         if not self.cameras and not self.views and not self.hand_views:
@@ -247,14 +251,21 @@ def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
     tmp.replace(path)
 
 
-def offset_hand_start(env, offset: float, rng: np.random.Generator) -> None:
-    """Move the hand's reset position (``hand_init_pos``, where ``reset`` drives the mocap) by U(-offset, offset)
-    per axis, clipped to the task's mocap box (nothing when ``offset`` is 0). Its own generator, so the episode's
-    other draws (speed, hesitations) stay those of an unoffset run."""
-    if offset:
+# Where --start-anywhere puts the hand (metres, world frame): Meta-World's mocap box for the Sawyer tasks
+# (x -0.5..0.5, y 0.4..1.0, z 0.05..0.5, faucet tasks lower) less 5 cm on each side, so the mocap can reach it.
+START_BOX = ((-0.45, 0.45, 0.1), (0.45, 0.95, 0.45))
+
+
+def offset_hand_start(env, offset: float, rng: np.random.Generator, anywhere: bool = False, shrink: float = 1.0) -> None:
+    """Move the hand's reset position (``hand_init_pos``, where ``reset`` drives the mocap): by U(-offset, offset)
+    per axis, or (``anywhere``) to a uniform point of START_BOX, in both cases ``shrink`` of the way from the task's
+    own start (retries move back towards it) and clipped to the task's mocap box; nothing when neither is asked.
+    Its own generator, so the episode's other draws (speed, hesitations) stay those of an unoffset run."""
+    if offset or anywhere:
         u = env.unwrapped
-        pos = np.asarray(u.hand_init_pos, np.float64) + rng.uniform(-offset, offset, 3)
-        u.hand_init_pos = np.clip(pos, u.mocap_low, u.mocap_high)
+        start = np.asarray(u.hand_init_pos, np.float64)
+        target = rng.uniform(*START_BOX) if anywhere else start + rng.uniform(-offset, offset, 3)
+        u.hand_init_pos = np.clip(start + shrink * (target - start), u.mocap_low, u.mocap_high)
 
 
 def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig, render: bool) -> dict | None:
@@ -269,7 +280,7 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
     demonstrator = Demonstrator(task, speed, pause_prob, rng)
     max_steps = int(cfg.max_steps / speed / (1 - pause_prob))
     env = make_env(task, seed, max_episode_steps=max_steps + cfg.tail_steps + 1)
-    offset_hand_start(env, cfg.start_offset * (1 - attempt / 4), np.random.default_rng([seed, 29]))
+    offset_hand_start(env, cfg.start_offset, np.random.default_rng([seed, 29]), cfg.start_anywhere, 1 - attempt / 4)
     renderer = FrameRenderer(env, cfg.size, cfg.size) if render else None
     every = int(round(CONTROL_HZ / cfg.fps))
     views = episode_views(cfg, episode, seed)
