@@ -15,9 +15,10 @@ TRAIN_STEPS ?= 3000
 MODEL_STEPS ?= ranking=6000
 TRAIN_FLAGS ?=
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
+comma := ,
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo shards train eval rl test bench bench-rl lint clean
+.PHONY: setup demo shards train eval rl test bench bench-rl drift-check lint clean
 
 .venv/.deps-stamp: pyproject.toml
 	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
@@ -125,6 +126,19 @@ bench-rl: setup $(BENCH_RL_RUN)/done $(BENCH_RL_DATA)/shards-eval/manifest.parqu
 	$(PY) bench/bench_rl.py agent --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2
 	$(PY) bench/bench_rl.py rewards --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2 \
 		--reward-run $(BENCH_RL_RUN) --expert-shards $(BENCH_RL_DATA)/shards,$(BENCH_RL_DATA)/shards-eval
+
+# Before RL: the frozen rewards of $(RUN) on off-expert states (an untrained actor's drift to the workspace edge),
+# Spearman with the dense reward and with the hand's displacement from its start; about 2 min per task, Meta-World only.
+DRIFT_TASKS ?= drawer-close-v3,faucet-close-v3
+$(DATA)/perturbed-drift/done: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet
+	$(PY) bench/perturbed_rollouts.py --tasks $(DRIFT_TASKS) --noise drift --episodes 16 \
+		--expert-shards $(DATA)/shards,$(DATA)/shards-eval --output $(DATA)/perturbed-drift
+	@touch $@
+
+drift-check: $(RUN)/done $(DATA)/shards-eval/manifest.parquet $(DATA)/perturbed-drift/done
+	$(PY) bench/reward_alignment.py $(foreach t,$(subst $(comma), ,$(DRIFT_TASKS)),$(DATA)/perturbed-drift/$(t)) \
+		--reward-run $(RUN) --output $(RUN)/drift-check
+	@echo "drift check:     $(RUN)/drift-check/alignment.md"
 
 lint: setup
 	.venv/bin/ruff check vidreward tests bench
