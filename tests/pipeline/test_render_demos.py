@@ -294,3 +294,18 @@ def test_start_anywhere_draws_the_start_from_the_workspace_box(tmp_path):
     assert np.ptp(starts[:, 0]) > 0.2  # not one pose
     with pytest.raises(ValueError, match="exclude each other"):
         RenderConfig(**kw, start_anywhere=True, start_offset=0.1)
+
+
+def test_an_episode_the_expert_cannot_finish_is_a_reject_record_not_a_crash(tmp_path):
+    """When every attempt fails (here: a 1-step budget), the episode is listed in rejects.json, the labels hold
+    no clip of it, nothing else is lost, and a rerun reads the record instead of retrying."""
+    from vidreward.pipeline.render_demos import run_render
+
+    cfg = RenderConfig(output=tmp_path, tasks=["reach-v3"], episodes=2, cameras=["corner"], size=32, max_steps=1)
+    assert run_render(cfg) == []
+    rejects = json.loads((tmp_path / "rejects.json").read_text())
+    assert [(r["task"], r["episode"]) for r in rejects] == [("reach-v3", 0), ("reach-v3", 1)]
+    assert json.loads((tmp_path / "labels" / "train.json").read_text()) == []
+    records = sorted((tmp_path / ".episodes").glob("*.json"))
+    stamps = [p.stat().st_mtime_ns for p in records]
+    assert run_render(cfg) == [] and [p.stat().st_mtime_ns for p in records] == stamps

@@ -96,7 +96,8 @@ def _render_demos(p: argparse.ArgumentParser):
         _check_writable(cfg.output)
         records = run_render(cfg)
         clips = sum(len(r["entries"]) for r in records)
-        print(f"render-demos: {len(records)} episodes, {clips} clips -> {cfg.output}")
+        print(f"render-demos: {len(records)} episodes, {clips} clips -> {cfg.output}"
+              f" ({len(cfg.tasks) * cfg.episodes - len(records)} rejected, listed in rejects.json)")
 
     return run
 

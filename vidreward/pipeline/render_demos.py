@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import zlib
 from dataclasses import asdict, dataclass, field
 from functools import partial
@@ -334,8 +335,11 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         run = rollout(task, episode, seed, attempt, cfg, render=True)
         if run is not None:
             break
-    else:
-        raise RuntimeError(f"expert failed 5 attempts on {task} episode {episode}")
+    else:  # a reject record: the other episodes still render, and a rerun does not retry this one
+        record = {"task": task, "episode": episode, "entries": [], "rejected": "the expert failed 5 attempts"}
+        record_path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(record_path, json.dumps(record).encode())
+        return record
     success_at, speed, views, frames = run["success_at"], run["speed"], run["views"], run["frames"]
     states, actions, rewards, successes = run["states"], run["actions"], run["rewards"], run["successes"]
     look_id = episode_appearance(cfg, episode, seed)[0]
@@ -389,6 +393,11 @@ def run_render(cfg: RenderConfig) -> list[dict]:
     records = []
     for rec in tqdm(ordered_map(fn, jobs, "local", cfg.workers), total=len(jobs), desc="render", unit="episode"):
         records.append(rec)
+    rejected = [{k: r[k] for k in ("task", "episode", "rejected")} for r in records if r.get("rejected")]
+    write_atomic(cfg.output / "rejects.json", json.dumps(rejected, indent=1).encode())
+    for r in rejected:
+        print(f"render-demos: rejected {r['task']} episode {r['episode']}: {r['rejected']}", file=sys.stderr)
+    records = [r for r in records if not r.get("rejected")]
     splits: dict[str, list] = {"train": [], "validation": [], "test": []}
     for rec in records:
         splits[episode_split(rec["episode"], cfg)].extend(rec["entries"])
