@@ -135,7 +135,7 @@ $(DATA)/perturbed-drift/done: $(DATA)/shards/manifest.parquet $(DATA)/shards-eva
 		--expert-shards $(DATA)/shards,$(DATA)/shards-eval --output $(DATA)/perturbed-drift
 	@touch $@
 
-drift-check: $(RUN)/done $(DATA)/shards-eval/manifest.parquet $(DATA)/perturbed-drift/done
+drift-check: $(RUN)/done $(DATA)/perturbed-drift/done
 	$(PY) bench/reward_alignment.py $(foreach t,$(subst $(comma), ,$(DRIFT_TASKS)),$(DATA)/perturbed-drift/$(t)) \
 		--reward-run $(RUN) --output $(RUN)/drift-check
 	@echo "drift check:     $(RUN)/drift-check/alignment.md"

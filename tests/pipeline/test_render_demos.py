@@ -309,3 +309,8 @@ def test_an_episode_the_expert_cannot_finish_is_a_reject_record_not_a_crash(tmp_
     records = sorted((tmp_path / ".episodes").glob("*.json"))
     stamps = [p.stat().st_mtime_ns for p in records]
     assert run_render(cfg) == [] and [p.stat().st_mtime_ns for p in records] == stamps
+    # A run of other tasks into the same folder keeps these listed (the labels merge the same way).
+    other = RenderConfig(output=tmp_path, tasks=["drawer-close-v3"], episodes=1, cameras=["corner"], size=32, max_steps=1)
+    assert run_render(other) == []
+    rejects = json.loads((tmp_path / "rejects.json").read_text())
+    assert [(r["task"], r["episode"]) for r in rejects] == [("drawer-close-v3", 0), ("reach-v3", 0), ("reach-v3", 1)]

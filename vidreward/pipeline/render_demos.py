@@ -394,7 +394,10 @@ def run_render(cfg: RenderConfig) -> list[dict]:
     for rec in tqdm(ordered_map(fn, jobs, "local", cfg.workers), total=len(jobs), desc="render", unit="episode"):
         records.append(rec)
     rejected = [{k: r[k] for k in ("task", "episode", "rejected")} for r in records if r.get("rejected")]
-    write_atomic(cfg.output / "rejects.json", json.dumps(rejected, indent=1).encode())
+    # Merged like the labels below: another run into this folder (other tasks) keeps its rejects listed.
+    path, ours = cfg.output / "rejects.json", set(jobs)
+    kept = [r for r in json.loads(path.read_text()) if (r["task"], r["episode"]) not in ours] if path.exists() else []
+    write_atomic(path, json.dumps(sorted(kept + rejected, key=lambda r: (r["task"], r["episode"])), indent=1).encode())
     for r in rejected:
         print(f"render-demos: rejected {r['task']} episode {r['episode']}: {r['rejected']}", file=sys.stderr)
     records = [r for r in records if not r.get("rejected")]
