@@ -127,16 +127,18 @@ bench-rl: setup $(BENCH_RL_RUN)/done $(BENCH_RL_DATA)/shards-eval/manifest.parqu
 	$(PY) bench/bench_rl.py rewards --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2 \
 		--reward-run $(BENCH_RL_RUN) --expert-shards $(BENCH_RL_DATA)/shards,$(BENCH_RL_DATA)/shards-eval
 
-# Before RL: the frozen rewards of $(RUN) on off-expert states (an untrained actor's drift to the workspace edge),
-# Spearman with the dense reward and with the hand's displacement from its start; about 2 min per task, Meta-World only.
+# Before RL: the frozen rewards of $(RUN) on off-expert states (an untrained actor's drift to the workspace edge, and
+# the hand parked at random points of the workspace with the task undone), Spearman with the dense reward and with the
+# hand's displacement from its start; about 3 min per task, Meta-World only.
 DRIFT_TASKS ?= drawer-close-v3,faucet-close-v3
-$(DATA)/perturbed-drift/done: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet
-	$(PY) bench/perturbed_rollouts.py --tasks $(DRIFT_TASKS) --noise drift --episodes 16 \
-		--expert-shards $(DATA)/shards,$(DATA)/shards-eval --output $(DATA)/perturbed-drift
+OFF_EXPERT = drift park
+$(DATA)/perturbed-%/done: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet
+	$(PY) bench/perturbed_rollouts.py --tasks $(DRIFT_TASKS) --noise $* --episodes 16 \
+		--expert-shards $(DATA)/shards,$(DATA)/shards-eval --output $(DATA)/perturbed-$*
 	@touch $@
 
-drift-check: $(RUN)/done $(DATA)/perturbed-drift/done
-	$(PY) bench/reward_alignment.py $(foreach t,$(subst $(comma), ,$(DRIFT_TASKS)),$(DATA)/perturbed-drift/$(t)) \
+drift-check: $(RUN)/done $(foreach n,$(OFF_EXPERT),$(DATA)/perturbed-$(n)/done)
+	$(PY) bench/reward_alignment.py $(foreach n,$(OFF_EXPERT),$(foreach t,$(subst $(comma), ,$(DRIFT_TASKS)),$(DATA)/perturbed-$(n)/$(t))) \
 		--reward-run $(RUN) --output $(RUN)/drift-check
 	@echo "drift check:     $(RUN)/drift-check/alignment.md"
 

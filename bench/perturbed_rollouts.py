@@ -6,7 +6,8 @@ buffers cost an RL run each (12-20 min here). This script makes states of the sa
 episode plays the expert with per-step action noise N(0, sigma^2) (clipped to [-1, 1]; sigma cycles over
 ``--noise``; ``random``: uniform actions as in SAC's warm-up; ``drift``: one uniform action drawn per episode and
 held, plus N(0, 0.3) per step, as an untrained actor whose mean barely depends on the state sends the arm one way to
-the edge of the workspace), so the episodes range from expert to aimless, and the dense reward varies both across
+the edge of the workspace; ``park``: the hand moved to a uniform point of ``PARK_BOX`` and held there, the task
+left undone unless the path does it, which asks whether a reward rates an arm pose like the goal's as the goal), so the episodes range from expert to aimless, and the dense reward varies both across
 and within them. The frames come through the RL stage's own
 ``VecEnv`` (same camera, size and JPEG round trip as the frames a policy is rewarded on) and are written as an RL
 run folder (``replay.npz`` + ``config.yaml``) that ``reward_alignment.py`` scores like any other::
@@ -38,7 +39,9 @@ from vidreward.datasets.metaworld_render import expert_policy  # noqa: E402
 from vidreward.rl_finetune.envs import EnvSpec, VecEnv  # noqa: E402
 from vidreward.rl_finetune.replay import ReplayBuffer  # noqa: E402
 
-AIMLESS = ("random", "drift")  # noise levels that ignore the expert
+AIMLESS = ("random", "drift", "park")  # noise levels that ignore the expert
+PARK_BOX = ((-0.5, 0.4, 0.05), (0.5, 0.95, 0.45))  # where "park" sends the hand (m): about the arm's reach
+PARK_GAIN = 10.0  # action per metre of error: full speed (1 cm a step) until 10 cm away, then slowing
 
 
 def parse_noise(text: str) -> list[float | str]:
@@ -60,8 +63,12 @@ def parse_noise(text: str) -> list[float | str]:
 
 def act(policies: list, obs: np.ndarray, noise: float | str, rng: np.random.Generator,
         held: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-    """One action per env: the expert's plus N(0, noise^2), uniform for ``"random"``, or ``held`` (E, 4) plus
-    N(0, 0.3^2) for ``"drift"``; clipped to [-1, 1]."""
+    """One action per env: the expert's plus N(0, noise^2), uniform for ``"random"``, ``held`` (E, 4) plus
+    N(0, 0.3^2) for ``"drift"``, or for ``"park"`` a move of the hand (``obs[:, :3]``) to the point ``held[:, :3]``
+    and a hold there, gripper open; clipped to [-1, 1]."""
+    if noise == "park":
+        move = np.clip(PARK_GAIN * (held[:, :3] - obs[:, :3]), -1, 1)
+        return np.concatenate([move, -np.ones((len(obs), 1))], 1).astype(np.float32)
     if noise == "random":
         return rng.uniform(-1, 1, (len(obs), 4)).astype(np.float32)
     if noise == "drift":
@@ -89,7 +96,7 @@ def rollouts(task: str, noise: list, episodes: int, seed: int, spec_kw: dict, ou
                 ep += E
                 buf.start_episodes(ids.tolist(), frame)
                 ret, succ = np.zeros(E), np.zeros(E, bool)
-                held = rng.uniform(-1, 1, (E, 4))
+                held = rng.uniform(*PARK_BOX, (E, 3)) if level == "park" else rng.uniform(-1, 1, (E, 4))
                 for t in range(spec.horizon):
                     action = act(policies, state, level, rng, held)
                     nxt, env_r, success, next_frame = env.step(action)

@@ -6,8 +6,11 @@ frozen reward exactly as the RL stage would (same goal frame from the expert sha
 D term of Rank2Reward is left out: it changes during a run) and reports, per run and reward, the Spearman
 correlation with Meta-World's dense reward of the same transitions, pooled over the run and averaged within
 episodes (does the reward rise when the task's reward rises during one episode?), the same within-episode
-correlation with the hand's displacement from its start position (a progress shortcut), and the AUROC of the reward
-for transitions in a success state against the others (where the buffer holds both).
+correlation with the hand's displacement from its start position (a progress shortcut), the AUROC of the reward
+for transitions in a success state against the others (where the buffer holds both), and the share of transitions
+not in a success state that the reward rates at least as high as the expert's own final frames (the median reward of
+the last two frames of the task's expert clips, each scored with its clip's first frame as ``s_0``): states a
+policy can sit in for the reward of the goal without doing the task.
 
 The policy that collected a buffer was trained on one of these rewards, so on its own buffer a reward is
 judged on states it led the policy to; a buffer collected under another reward (``gail``'s, say) is the less
@@ -62,8 +65,9 @@ def within_episode(x: np.ndarray, y: np.ndarray, episode: np.ndarray) -> float:
 
 
 def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shards: list[Path] | None) -> tuple:
-    """(config, replay arrays, {reward: score of every stored frame}) for one RL run folder."""
-    from vidreward.rl_finetune.expert import expert_frames
+    """(config, replay arrays, {reward: score of every stored frame}) for one RL run folder; ``config["goal_level"]``
+    holds each reward's median score of the expert clips' last two frames."""
+    from vidreward.rl_finetune.expert import expert_clips
 
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     data = dict(np.load(run / "replay.npz"))
@@ -73,8 +77,16 @@ def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shar
     resets = dict(zip(data["reset_ids"].tolist(), data["reset_frames"]))
     reward_run = reward_run or REPO / (cfg.get("reward_run") or "runs/default")
     shards = expert_shards or [REPO / p for p in cfg["expert_shards"]]
-    _, goal, _ = expert_frames(shards, cfg["task"], cfg["camera"], cfg["size"])
-    scores = {n: score(frozen_reward(RewardSpec(n), goal, cfg["size"], reward_run), frames, episode, resets) for n in rewards}
+    clips, g = expert_clips(shards, cfg["task"], cfg["camera"], cfg["size"])
+    ends = np.concatenate([c[-2:] for c in clips])
+    ends_episode = np.repeat(np.arange(len(clips)), [len(c[-2:]) for c in clips])
+    starts = dict(enumerate(c[0] for c in clips))
+    scores, goal_level = {}, {}
+    for n in rewards:
+        fn = frozen_reward(RewardSpec(n), clips[g][-1], cfg["size"], reward_run)
+        scores[n] = score(fn, frames, episode, resets)
+        goal_level[n] = float(np.median(score(fn, ends, ends_episode, starts)))
+    cfg["goal_level"] = goal_level
     model_run = Path(reward_run).resolve()
     cfg["scored_by"] = model_run.relative_to(REPO) if model_run.is_relative_to(REPO) else model_run
     return cfg, data, scores
@@ -102,6 +114,18 @@ def success_auroc(x: np.ndarray, success: np.ndarray) -> float:
     return float((ranks[success].sum() - pos * (pos + 1) / 2) / (pos * (n - pos)))
 
 
+def collected_under(cfg: dict) -> str:
+    """The reward a buffer was collected under; for ``perturbed_rollouts.py`` folders with their noise levels, e.g.
+    ``perturbed_expert(drift)``, so two such buffers of one task stay apart in a table."""
+    return f"{cfg['reward']}({','.join(cfg['noise'])})" if "noise" in cfg else cfg["reward"]
+
+
+def rated_at_goal(x: np.ndarray, success: np.ndarray, level: float) -> float:
+    """Share of the transitions not in a success state whose reward is at least ``level``; NaN without any."""
+    fail = ~success
+    return float((x[fail] >= level).mean()) if fail.any() else float("nan")
+
+
 def episode_rows(cfg: dict, data: dict, scores: dict) -> list[dict]:
     """Per episode and reward: the reward's mean and last value beside the episode's dense return and success, so a
     reader can ask whether a reward ranks whole episodes the way the task does (expert above aimless, say)."""
@@ -110,7 +134,7 @@ def episode_rows(cfg: dict, data: dict, scores: dict) -> list[dict]:
         m = episode == e
         last = np.flatnonzero(m)[np.argmax(data["t"][m])]
         for name, r in scores.items():
-            rows.append({"task": cfg["task"], "collected_under": cfg["reward"], "seed": cfg["seed"], "episode": int(e),
+            rows.append({"task": cfg["task"], "collected_under": collected_under(cfg), "seed": cfg["seed"], "episode": int(e),
                          "reward": name, "mean": round(float(r[m].mean()), 5), "last": round(float(r[last]), 5),
                          "dense_return": round(float(data["env_reward"][m].sum()), 2),
                          "success": int(data["success"][m].any())})  # fmt: skip
@@ -128,13 +152,16 @@ def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shard
     rows = []
     for name, r in scores.items():
         model_run = "-" if name in BASELINE_REWARDS else str(cfg["scored_by"])
-        rows.append({"task": cfg["task"], "collected_under": cfg["reward"], "seed": cfg["seed"], "reward": name,
+        rows.append({"task": cfg["task"], "collected_under": collected_under(cfg), "seed": cfg["seed"], "reward": name,
                      "model_run": model_run,
                      "transitions": len(r), "success_frac": round(float(data["success"].mean()), 4),
                      "spearman_pooled": round(float(spearmanr(r, env_r).statistic), 3),
                      "spearman_within_episode": round(within_episode(r, env_r, episode), 3),
                      "displacement_within_episode": round(within_episode(r, disp, episode), 3),
-                     "success_auroc": round(success_auroc(r, data["success"].astype(bool)), 3)})  # fmt: skip
+                     "success_auroc": round(success_auroc(r, data["success"].astype(bool)), 3),
+                     "goal_level": round(cfg["goal_level"][name], 4),
+                     "failures_rated_at_goal": round(rated_at_goal(r, data["success"].astype(bool),
+                                                                   cfg["goal_level"][name]), 4)})  # fmt: skip
         print(rows[-1], flush=True)
     return rows
 
@@ -166,11 +193,13 @@ def main() -> None:
             w.writeheader()
             w.writerows(table)
     head = ("| task | buffer collected under | seed | reward scored | model run | transitions | success frac | "
-            "Spearman vs dense, pooled | within episodes | vs hand displacement, within episodes | success AUROC |")
-    lines = [head, "|" + "---|" * 11]
+            "Spearman vs dense, pooled | within episodes | vs hand displacement, within episodes | success AUROC | "
+            "failures rated at least the expert's final frames |")
+    lines = [head, "|" + "---|" * 12]
     lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['model_run']} | {r['transitions']} | "
               f"{r['success_frac']} | {r['spearman_pooled']:.2f} | {r['spearman_within_episode']:.2f} | "
-              f"{r['displacement_within_episode']:.2f} | {r['success_auroc']:.2f} |" for r in rows]  # fmt: skip
+              f"{r['displacement_within_episode']:.2f} | {r['success_auroc']:.2f} | {r['failures_rated_at_goal']:.3f} |"
+              for r in rows]  # fmt: skip
     (a.output / "alignment.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -9,7 +9,8 @@ import pytest
 def test_noise_levels_parse_and_bad_ones_are_named(perturbed):
     assert perturbed.parse_noise("0,0.5,random") == [0.0, 0.5, "random"]
     assert perturbed.parse_noise("drift") == ["drift"]
-    with pytest.raises(ValueError, match="'lots' is neither a number nor one of random, drift"):
+    assert perturbed.parse_noise("park,0") == ["park", 0.0]
+    with pytest.raises(ValueError, match="'lots' is neither a number nor one of random, drift, park"):
         perturbed.parse_noise("0,lots")
     with pytest.raises(ValueError, match="'-1' is negative"):
         perturbed.parse_noise("-1")
@@ -43,6 +44,23 @@ def test_actions_are_the_expert_plus_noise_or_uniform(perturbed):
     held = np.array([[0.5, -0.5, 0.0, 0.0]])
     drift = np.stack([perturbed.act([Const()], obs[:1], "drift", rng, held)[0] for _ in range(400)])
     np.testing.assert_allclose(drift.mean(0), held[0], atol=0.06)  # the held action, not the expert's
+    # park: towards the target point at full speed while far, proportionally when near, gripper open.
+    hand = np.array([[0.0, 0.6, 0.2] + [0.0] * 36, [0.1, 0.6, 0.2] + [0.0] * 36])
+    target = np.array([[0.3, 0.6, 0.19], [0.1, 0.6, 0.2]])
+    park = perturbed.act([Const()] * 2, hand, "park", rng, target)
+    np.testing.assert_allclose(park, [[1.0, 0.0, -0.1, -1.0], [0.0, 0.0, 0.0, -1.0]], atol=1e-6)
+
+
+def test_park_episodes_take_the_hand_to_a_point_of_the_box_and_hold_it(tmp_path, perturbed, expert_shards):
+    out = tmp_path / "reach-v3"
+    perturbed.rollouts("reach-v3", ["park"], 2, 3, {"camera": "corner", "size": 32, "horizon": 80}, out,
+                       [str(expert_shards)])  # fmt: skip
+    data = np.load(out / "replay.npz")
+    targets = np.random.default_rng(3).uniform(*perturbed.PARK_BOX, (2, 3))  # the episodes' first draw
+    for e in (0, 1):
+        hand = data["next_state"][data["episode"] == e, :3]
+        assert np.linalg.norm(hand[-1] - targets[e]) < 0.03 < np.linalg.norm(hand[0] - targets[e])
+        assert np.linalg.norm(hand[-1] - hand[-5]) < 0.005  # held there
 
 
 def test_rollouts_form_a_run_folder_the_alignment_script_scores(tmp_path, perturbed, alignment, expert_shards):
@@ -59,7 +77,7 @@ def test_rollouts_form_a_run_folder_the_alignment_script_scores(tmp_path, pertur
         assert m.sum() == 6 and float(e["return"]) == pytest.approx(data["env_reward"][m].sum(), abs=0.01)
     episodes = []
     rows = alignment.analyse(out, ["pixel"], None, None, episodes)
-    assert rows[0]["collected_under"] == "perturbed_expert" and rows[0]["transitions"] == 24
+    assert rows[0]["collected_under"] == "perturbed_expert(0.0,random)" and rows[0]["transitions"] == 24
     # Per episode: the reward's mean and its value at the last step, beside the same dense return.
     _, data, scores = alignment.load_run(out, ["pixel"], None, None)
     assert [(r["episode"], r["dense_return"]) for r in episodes] == [(int(e["episode"]), float(e["return"])) for e in eps]

@@ -22,6 +22,19 @@ def test_success_auroc(alignment):
     assert np.isnan(alignment.success_auroc(x, np.zeros(4, bool)))
 
 
+def test_failures_rated_at_goal_counts_only_states_not_in_success(alignment):
+    x = np.array([0.0, -0.1, -0.5, 0.2, -0.05])
+    success = np.array([False, False, False, True, False])
+    assert alignment.rated_at_goal(x, success, -0.1) == pytest.approx(3 / 4)  # 0.2 is a success: not counted
+    assert alignment.rated_at_goal(x, success, 0.5) == 0.0
+    assert np.isnan(alignment.rated_at_goal(x, np.ones(5, bool), 0.0))
+
+
+def test_perturbed_buffers_are_named_with_their_noise(alignment):
+    assert alignment.collected_under({"reward": "perturbed_expert", "noise": ["drift"]}) == "perturbed_expert(drift)"
+    assert alignment.collected_under({"reward": "hold_r"}) == "hold_r"
+
+
 def test_scores_a_real_runs_replay_frames_and_refuses_a_run_without_frames(tmp_path, alignment, expert_shards):
     common = ["rl", "--task", "reach-v3", "--steps", "200", "--num-envs", "2", "--horizon", "50", "--size", "32",
               "--seed-steps", "100", "--batch-size", "32", "--eval-every", "200", "--eval-episodes", "2",
@@ -32,6 +45,7 @@ def test_scores_a_real_runs_replay_frames_and_refuses_a_run_without_frames(tmp_p
     assert [r["reward"] for r in rows] == ["pixel", "random_encoder"] and rows[0]["collected_under"] == "pixel"
     assert all(r["model_run"] == "-" for r in rows)  # baselines: no trained run scored them
     assert all(r["transitions"] == 200 and -1.0 <= r["spearman_pooled"] <= 1.0 for r in rows)
+    assert all(0.0 <= r["failures_rated_at_goal"] <= 1.0 and r["goal_level"] <= 0.0 for r in rows)  # -distance
     # The run stored its collected reward (``base``: the pixel reward over HOLD's T, no sparse term here) in the
     # replay; rescoring its frames against the same goal must rank the transitions identically.
     _, data, scores = alignment.load_run(pix, ["pixel"], None, None)

@@ -7,13 +7,11 @@ from pathlib import Path
 import numpy as np
 
 
-def expert_frames(
-    shard_dirs: list[Path], task: str, camera: str, size: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The task's expert clips seen from ``camera``: all their frames, the goal frame (last frame of a clip
-    not trained on, un-jittered where there is one), and each clip's last two frames (VICE's goal states).
-    Where un-jittered clips exist, only they are returned: the policy is rendered from the named camera, and
-    an expert-vs-policy discriminator must not be able to tell them apart by the viewpoint."""
+def expert_clips(shard_dirs: list[Path], task: str, camera: str, size: int) -> tuple[list[np.ndarray], int]:
+    """The task's expert clips seen from ``camera``, each (T, size, size, 3), in manifest order, and the index of
+    the goal's clip: the first clip not trained on, un-jittered where there is one. Where un-jittered clips exist,
+    only they are returned: the policy is rendered from the named camera, and an expert-vs-policy discriminator must
+    not be able to tell them apart by the viewpoint."""
     from vidreward.datasets.image import resize_frames
     from vidreward.datasets.shards import FrameShards
 
@@ -30,10 +28,18 @@ def expert_frames(
             clips.append((jitter, 0 if held_out else 1, row["clip_id"], resize_frames(shards.frames(row["clip_id"]), size)))
     if not clips:
         raise ValueError(f"no expert clips of task {task} from camera {camera} in {', '.join(map(str, shard_dirs))}")
-    canonical = [c for c in clips if c[0] == 0]
-    clips = canonical or clips
-    goal = sorted(clips, key=lambda c: c[:3])[0][3][-1]
-    return np.concatenate([c[3] for c in clips]), goal, np.concatenate([c[3][-2:] for c in clips])
+    clips = [c for c in clips if c[0] == 0] or clips
+    goal = min(range(len(clips)), key=lambda i: clips[i][:3])
+    return [c[3] for c in clips], goal
+
+
+def expert_frames(
+    shard_dirs: list[Path], task: str, camera: str, size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``expert_clips``' frames, all together; the goal frame (the last frame of the goal's clip); and each clip's
+    last two frames (VICE's goal states)."""
+    clips, goal = expert_clips(shard_dirs, task, camera, size)
+    return np.concatenate(clips), clips[goal][-1], np.concatenate([c[-2:] for c in clips])
 
 
 def goal_image(path: Path, size: int) -> np.ndarray:
