@@ -7,10 +7,10 @@ episode plays the expert with per-step action noise N(0, sigma^2) (clipped to [-
 ``--noise``; ``random``: uniform actions as in SAC's warm-up; ``drift``: one uniform action drawn per episode and
 held, plus N(0, 0.3) per step, as an untrained actor whose mean barely depends on the state sends the arm one way to
 the edge of the workspace; ``park``: the hand moved to a uniform point of ``PARK_BOX`` and held there, the task
-left undone unless the path does it, which asks whether a reward rates an arm pose like the goal's as the goal), so the episodes range from expert to aimless, and the dense reward varies both across
-and within them. The frames come through the RL stage's own
-``VecEnv`` (same camera, size and JPEG round trip as the frames a policy is rewarded on) and are written as an RL
-run folder (``replay.npz`` + ``config.yaml``) that ``reward_alignment.py`` scores like any other::
+left undone unless the path does it, which asks whether a reward ranks arm poses the way the task does), so the
+episodes range from expert to aimless, and the dense reward varies both across and within them. The frames come
+through the RL stage's own ``VecEnv`` (same camera, size and JPEG round trip as the frames a policy is rewarded on)
+and are written as an RL run folder (``replay.npz`` + ``config.yaml``) that ``reward_alignment.py`` scores like any other::
 
     MUJOCO_GL=egl .venv/bin/python bench/perturbed_rollouts.py --tasks drawer-close-v3,faucet-close-v3 \\
         --output bench/results/perturbed --expert-shards data/shards,data/shards-eval
