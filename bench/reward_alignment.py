@@ -145,7 +145,7 @@ def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shard
             episodes: list[dict] | None = None) -> list[dict]:
     """One row per reward for ``run``; ``episodes``, when given, is extended with ``episode_rows``."""
     cfg, data, scores = load_run(run, rewards, reward_run, expert_shards)
-    env_r, episode = data["env_reward"], data["episode"]
+    env_r, episode, success = data["env_reward"], data["episode"], data["success"].astype(bool)
     disp = hand_displacement(data)
     if episodes is not None:
         episodes += episode_rows(cfg, data, scores)
@@ -154,14 +154,13 @@ def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shard
         model_run = "-" if name in BASELINE_REWARDS else str(cfg["scored_by"])
         rows.append({"task": cfg["task"], "collected_under": collected_under(cfg), "seed": cfg["seed"], "reward": name,
                      "model_run": model_run,
-                     "transitions": len(r), "success_frac": round(float(data["success"].mean()), 4),
+                     "transitions": len(r), "success_frac": round(float(success.mean()), 4),
                      "spearman_pooled": round(float(spearmanr(r, env_r).statistic), 3),
                      "spearman_within_episode": round(within_episode(r, env_r, episode), 3),
                      "displacement_within_episode": round(within_episode(r, disp, episode), 3),
-                     "success_auroc": round(success_auroc(r, data["success"].astype(bool)), 3),
+                     "success_auroc": round(success_auroc(r, success), 3),
                      "goal_level": round(cfg["goal_level"][name], 4),
-                     "failures_rated_at_goal": round(rated_at_goal(r, data["success"].astype(bool),
-                                                                   cfg["goal_level"][name]), 4)})  # fmt: skip
+                     "failures_rated_at_goal": round(rated_at_goal(r, success, cfg["goal_level"][name]), 4)})  # fmt: skip
         print(rows[-1], flush=True)
     return rows
 
