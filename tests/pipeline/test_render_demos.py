@@ -92,6 +92,31 @@ def test_pose_groups_are_shared_across_tasks_and_pair_consecutive_episodes(tmp_p
     assert camera_pose(RenderConfig(output=tmp_path, tasks=["reach-v3"]), "corner", 3, 77)[0] == "corner"
 
 
+def test_tasks_per_pose_gives_each_block_of_tasks_its_own_pose_groups(tmp_path):
+    """Blocks of N tasks (the last takes the remainder) get their own poses and looks; block 0 keeps the ids and
+    draws of data rendered without blocks, so older data sets stay reproducible."""
+    import pytest
+
+    from vidreward.pipeline.render_demos import episode_appearance, episode_views, pose_block
+
+    tasks = ["reach-v3", "push-v3", "drawer-open-v3", "drawer-close-v3", "door-open-v3"]
+    kw = dict(output=tmp_path, tasks=tasks, episodes=4, camera_jitter=10, poses_per_camera=6, views=2, appearance=True)
+    shared, blocks = RenderConfig(**kw), RenderConfig(**kw, tasks_per_pose=2)
+    assert [pose_block(blocks, t) for t in tasks] == [0, 0, 1, 1, 1] and pose_block(shared, "door-open-v3") == 0
+    ids = lambda cfg, t, e: {v: pose for v, (pose, _) in episode_views(cfg, e, 1000 + e, t).items()}
+    assert ids(blocks, "push-v3", 3) == ids(shared, "door-open-v3", 3) == ids(shared, "push-v3", 3)  # block 0: as before
+    assert ids(blocks, "drawer-close-v3", 3) == ids(blocks, "door-open-v3", 3)  # one block, one pose group
+    other = ids(blocks, "door-open-v3", 3)
+    assert other["corner"] == "corner/p1b1" and other["v0"] == "random/p1b1v0"
+    assert all(other[v] != ids(blocks, "reach-v3", 3)[v] for v in other)  # another block: other ids
+    v_a, v_b = episode_views(blocks, 3, 7, "reach-v3")["v0"][1], episode_views(blocks, 3, 7, "door-open-v3")["v0"][1]
+    assert v_a != v_b  # and other viewpoints ...
+    assert camera_pose(blocks, "corner", 3, 7, "reach-v3")[1] != camera_pose(blocks, "corner", 3, 7, "door-open-v3")[1]
+    assert episode_appearance(blocks, 3, 7, "reach-v3")[1] != episode_appearance(blocks, 3, 7, "door-open-v3")[1]  # looks
+    with pytest.raises(ValueError, match="tasks-per-pose"):
+        RenderConfig(output=tmp_path, tasks=tasks, tasks_per_pose=-1)
+
+
 def test_slower_demonstrators_with_hesitations_make_longer_clips(tmp_path):
     import pytest
 

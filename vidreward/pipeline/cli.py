@@ -55,6 +55,9 @@ def _render_demos(p: argparse.ArgumentParser):
                    help="K jittered poses per camera shared across episodes and tasks (0: one per episode)")  # fmt: skip
     p.add_argument("--episodes-per-pose", type=int, default=2,
                    help="with --poses-per-camera: consecutive episodes sharing a pose")  # fmt: skip
+    p.add_argument("--tasks-per-pose", type=int, default=0,
+                   help="with --poses-per-camera: each block of N tasks (in --tasks order) gets its own K pose groups "
+                        "(more viewpoints and looks); 0: all tasks share them")  # fmt: skip
     def speed_range(text: str) -> tuple[float, ...]:  # named: argparse shows it in "invalid speed_range value"
         return tuple(float(v) for v in _csv(text))
 
@@ -88,7 +91,7 @@ def _render_demos(p: argparse.ArgumentParser):
         cfg = RenderConfig(
             output=a.output, tasks=a.tasks, episodes=a.episodes, seed=a.seed, cameras=a.cameras,
             camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
-            episodes_per_pose=a.episodes_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob,
+            episodes_per_pose=a.episodes_per_pose, tasks_per_pose=a.tasks_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob,
             start_offset=a.start_offset, start_anywhere=a.start_anywhere, size=a.size,
             views=a.views, hand_views=a.hand_views, appearance=a.appearance, random_fov=a.random_fov, fps=a.fps,
             val_fraction=a.val_fraction, test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,

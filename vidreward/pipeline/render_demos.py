@@ -87,6 +87,9 @@ class RenderConfig:
     # other-task negatives can share the positive's viewpoint); 0: a pose per episode
     episodes_per_pose: int = 2  # with K: episode e uses pose (e // M) % K, so consecutive episodes pair up
     # (a validation or test split of two episodes per task still has a same-pose pair)
+    tasks_per_pose: int = 0  # with K: N > 0 gives each block of N tasks (in --tasks order; the last block takes the
+    # remainder) its own K pose groups, so the data holds about len(tasks) / N times more viewpoints and looks;
+    # 0: every task shares the same K (with E episodes per task only E / M groups exist, however many tasks)
     views: int = 0  # V > 0: also V random free-camera views per episode (``camera`` "random"; VIEW_RANGES), drawn
     # per pose group like the jittered poses, all rendered from the one simulation
     hand_views: int = 0  # H > 0: also H random hand-carried views per episode (``camera`` "hand";
@@ -154,6 +157,8 @@ class RenderConfig:
             raise ValueError(f"--lerobot records every control step: use --fps {CONTROL_HZ:g} with it")
         if self.poses_per_camera < 0 or self.episodes_per_pose < 1:
             raise ValueError("--poses-per-camera must be >= 0 and --episodes-per-pose >= 1")
+        if self.tasks_per_pose < 0:
+            raise ValueError(f"--tasks-per-pose must be >= 0, got {self.tasks_per_pose}")
         if self.lerobot is not None:
             self.lerobot = Path(self.lerobot)
 
@@ -162,33 +167,46 @@ def episode_seed(seed: int, task: str, episode: int, attempt: int) -> int:
     return (seed * 1_000_003 + zlib.crc32(task.encode()) + 7919 * episode + 104_729 * attempt) % (2**31)
 
 
-def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int) -> tuple[str, Jitter]:
+def pose_block(cfg: RenderConfig, task: str | None) -> int:
+    """Which block of ``tasks_per_pose`` tasks ``task`` shares its pose groups with (0 for every task without it,
+    and for an unknown or missing task)."""
+    n = cfg.tasks_per_pose
+    if n <= 0 or task not in cfg.tasks:
+        return 0
+    return min(cfg.tasks.index(task) // n, max(len(cfg.tasks) // n, 1) - 1)
+
+
+def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int,
+                task: str | None = None) -> tuple[str, Jitter]:  # fmt: skip
     """(pose id, jitter) of ``camera`` for ``episode``. With ``poses_per_camera`` K the pose depends only on
-    (seed, camera, (episode // episodes_per_pose) % K), shared by every task; without it each episode has its
-    own; without jitter every clip of a camera shares the named pose."""
+    (seed, camera, (episode // episodes_per_pose) % K) and the task's ``pose_block``, shared by every task of the
+    block; without it each episode has its own; without jitter every clip of a camera shares the named pose."""
     if cfg.camera_jitter <= 0:
         return camera, Jitter()
     if cfg.poses_per_camera > 0:
-        k = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera
-        return f"{camera}/p{k}", Jitter.sample(cfg.camera_jitter, cfg.seed * 1_000_003 + 7919 * k + 1, camera)
+        k, b = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera, pose_block(cfg, task)
+        name = f"{camera}/p{k}" + (f"b{b}" if b else "")
+        return name, Jitter.sample(cfg.camera_jitter, cfg.seed * 1_000_003 + 7919 * k + 1 + 104_729 * b, camera)
     return f"{camera}/s{episode_seed_}", Jitter.sample(cfg.camera_jitter, episode_seed_, camera)
 
 
-def pose_group(cfg: RenderConfig, episode: int, episode_seed_: int) -> tuple[str, list[int]]:
-    """(group id, rng seed) of the random views and appearance of ``episode``: shared by every task and by
-    ``episodes_per_pose`` consecutive episodes with ``poses_per_camera`` K, else the episode's own."""
+def pose_group(cfg: RenderConfig, episode: int, episode_seed_: int, task: str | None = None) -> tuple[str, list[int]]:
+    """(group id, rng seed) of the random views and appearance of ``episode``: shared by the tasks of a
+    ``pose_block`` and by ``episodes_per_pose`` consecutive episodes with ``poses_per_camera`` K, else the
+    episode's own. Block 0 keeps the ids and draws of data rendered before blocks existed."""
     if cfg.poses_per_camera > 0:
-        k = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera
-        return f"p{k}", [cfg.seed, 7919, k]
+        k, b = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera, pose_block(cfg, task)
+        return (f"p{k}b{b}", [cfg.seed, 7919, k, b]) if b else (f"p{k}", [cfg.seed, 7919, k])
     return f"s{episode_seed_}", [episode_seed_, 7919]
 
 
-def episode_views(cfg: RenderConfig, episode: int, episode_seed_: int) -> dict[str, tuple[str, str | View]]:
+def episode_views(cfg: RenderConfig, episode: int, episode_seed_: int,
+                  task: str | None = None) -> dict[str, tuple[str, str | View]]:  # fmt: skip
     """``{clip suffix: (pose id, camera)}`` for every view of ``episode``: the named cameras (jittered as
     ``camera_pose`` says), then ``cfg.views`` random free-camera views and ``cfg.hand_views`` hand-carried
     views of the episode's pose group."""
-    group, gseed = pose_group(cfg, episode, episode_seed_)
-    views = {c: (camera_pose(cfg, c, episode, episode_seed_)[0], c) for c in cfg.cameras}
+    group, gseed = pose_group(cfg, episode, episode_seed_, task)
+    views = {c: (camera_pose(cfg, c, episode, episode_seed_, task)[0], c) for c in cfg.cameras}
     for j in range(cfg.views):
         views[f"v{j}"] = (f"random/{group}v{j}", View.sample(np.random.default_rng([*gseed, j]), cfg.random_fov))
     for j in range(cfg.hand_views):
@@ -208,10 +226,11 @@ def camera_label(cam: str | View) -> str:
     return cam
 
 
-def episode_appearance(cfg: RenderConfig, episode: int, episode_seed_: int) -> tuple[str, Appearance]:
+def episode_appearance(cfg: RenderConfig, episode: int, episode_seed_: int,
+                       task: str | None = None) -> tuple[str, Appearance]:  # fmt: skip
     if not cfg.appearance:
         return "default", Appearance()
-    group, gseed = pose_group(cfg, episode, episode_seed_)
+    group, gseed = pose_group(cfg, episode, episode_seed_, task)
     return group, Appearance.sample(np.random.default_rng([*gseed, 104_729]))
 
 
@@ -284,12 +303,12 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
     offset_hand_start(env, cfg.start_offset, np.random.default_rng([seed, 29]), cfg.start_anywhere, 1 - attempt / 4)
     renderer = FrameRenderer(env, cfg.size, cfg.size) if render else None
     every = int(round(CONTROL_HZ / cfg.fps))
-    views = episode_views(cfg, episode, seed)
+    views = episode_views(cfg, episode, seed, task)
     try:
         if renderer is not None:
             for cam in cfg.cameras:
-                renderer.set_jitter(cam, camera_pose(cfg, cam, episode, seed)[1])
-            renderer.set_appearance(episode_appearance(cfg, episode, seed)[1])
+                renderer.set_jitter(cam, camera_pose(cfg, cam, episode, seed, task)[1])
+            renderer.set_appearance(episode_appearance(cfg, episode, seed, task)[1])
         obs, _ = env.reset(seed=seed)
         frames = {v: [renderer.render(cam)] if renderer else [] for v, (_, cam) in views.items()}
         states, actions, rewards, successes = [obs.copy()], [], [], []
@@ -342,7 +361,7 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
         return record
     success_at, speed, views, frames = run["success_at"], run["speed"], run["views"], run["frames"]
     states, actions, rewards, successes = run["states"], run["actions"], run["rewards"], run["successes"]
-    look_id = episode_appearance(cfg, episode, seed)[0]
+    look_id = episode_appearance(cfg, episode, seed, task)[0]
     label, template, placeholders = task_text(task)
     entries = []
     for c, (pose, cam) in views.items():
