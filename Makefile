@@ -36,9 +36,10 @@ setup: .venv/.deps-stamp
 # one hand-carried camera per episode rendered from one simulation, appearance randomised; 12 pose groups, each
 # shared by 2 episodes of every task (pose-matched negatives). corner2 and gripperPOV are never trained on.
 TIME_FLAGS := --fps 10 --speed-range 0.2,0.5 --pause-prob 0.03
+TASKS_PER_POSE ?= 0
 $(DATA)/demos/labels/train.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 --views 2 \
-		--hand-views 1 --appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 $(TIME_FLAGS) --size 128 \
+		--hand-views 1 --appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 --tasks-per-pose $(TASKS_PER_POSE) $(TIME_FLAGS) --size 128 \
 		--val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
 
 # Held-out clips never trained on nor selected on (all in test.json): new episodes from the canonical corner
