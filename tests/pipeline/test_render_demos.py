@@ -115,6 +115,8 @@ def test_tasks_per_pose_gives_each_block_of_tasks_its_own_pose_groups(tmp_path):
     assert episode_appearance(blocks, 3, 7, "reach-v3")[1] != episode_appearance(blocks, 3, 7, "door-open-v3")[1]  # looks
     with pytest.raises(ValueError, match="tasks-per-pose"):
         RenderConfig(output=tmp_path, tasks=tasks, tasks_per_pose=-1)
+    with pytest.raises(ValueError, match="tasks-per-pose needs --poses-per-camera"):
+        RenderConfig(output=tmp_path, tasks=tasks, tasks_per_pose=2)  # silently ignored otherwise
 
 
 def test_slower_demonstrators_with_hesitations_make_longer_clips(tmp_path):

@@ -159,6 +159,8 @@ class RenderConfig:
             raise ValueError("--poses-per-camera must be >= 0 and --episodes-per-pose >= 1")
         if self.tasks_per_pose < 0:
             raise ValueError(f"--tasks-per-pose must be >= 0, got {self.tasks_per_pose}")
+        if self.tasks_per_pose and not self.poses_per_camera:
+            raise ValueError("--tasks-per-pose needs --poses-per-camera K (without K every episode has its own poses)")
         if self.lerobot is not None:
             self.lerobot = Path(self.lerobot)
 
@@ -176,6 +178,12 @@ def pose_block(cfg: RenderConfig, task: str | None) -> int:
     return min(cfg.tasks.index(task) // n, max(len(cfg.tasks) // n, 1) - 1)
 
 
+def pose_index(cfg: RenderConfig, episode: int, task: str | None) -> tuple[int, int]:
+    """(k, block) of ``episode`` with ``poses_per_camera`` K: its pose group (episode // episodes_per_pose) % K
+    within the task's ``pose_block``."""
+    return (episode // cfg.episodes_per_pose) % cfg.poses_per_camera, pose_block(cfg, task)
+
+
 def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int,
                 task: str | None = None) -> tuple[str, Jitter]:  # fmt: skip
     """(pose id, jitter) of ``camera`` for ``episode``. With ``poses_per_camera`` K the pose depends only on
@@ -184,7 +192,7 @@ def camera_pose(cfg: RenderConfig, camera: str, episode: int, episode_seed_: int
     if cfg.camera_jitter <= 0:
         return camera, Jitter()
     if cfg.poses_per_camera > 0:
-        k, b = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera, pose_block(cfg, task)
+        k, b = pose_index(cfg, episode, task)
         name = f"{camera}/p{k}" + (f"b{b}" if b else "")
         return name, Jitter.sample(cfg.camera_jitter, cfg.seed * 1_000_003 + 7919 * k + 1 + 104_729 * b, camera)
     return f"{camera}/s{episode_seed_}", Jitter.sample(cfg.camera_jitter, episode_seed_, camera)
@@ -195,7 +203,7 @@ def pose_group(cfg: RenderConfig, episode: int, episode_seed_: int, task: str | 
     ``pose_block`` and by ``episodes_per_pose`` consecutive episodes with ``poses_per_camera`` K, else the
     episode's own. Block 0 keeps the ids and draws of data rendered before blocks existed."""
     if cfg.poses_per_camera > 0:
-        k, b = (episode // cfg.episodes_per_pose) % cfg.poses_per_camera, pose_block(cfg, task)
+        k, b = pose_index(cfg, episode, task)
         return (f"p{k}b{b}", [cfg.seed, 7919, k, b]) if b else (f"p{k}", [cfg.seed, 7919, k])
     return f"s{episode_seed_}", [episode_seed_, 7919]
 
