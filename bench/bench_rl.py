@@ -21,6 +21,7 @@ Evidence, small and plain, committed (``--commit`` commits each finished run's f
     docs/results/rl/summary.csv                        task, reward, n_seeds, budget, final success IQM, ci_lo,
                                                        ci_hi, steps_to_50, steps_to_80 (IQM curve)
     docs/results/rl/summary.md, curves.png             the table and the per-task IQM curves with 95 % bands
+    docs/results/rl/curves.csv                         task, reward, step, runs, success_iqm, band_lo, band_hi
 
 (``docs/results/rl-agent/`` for the agent suite.) Aggregation: the interquartile mean over runs
 (``rliable.metrics.aggregate_iqm``) with a 95 % stratified bootstrap interval (runs resampled with replacement
@@ -189,7 +190,7 @@ def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[fl
     """The summary row and the IQM curve with its 95 % band of one reward on one task (or on all tasks together:
     ``per_task`` then holds one (runs, steps) matrix per task); the curve carries the runs per task."""
     curve = np.array([iqm(np.concatenate([m[:, j] for m in per_task])) for j in range(len(steps))])
-    band = np.array([stratified_bootstrap_ci([m[:, j] for m in per_task], reps=500, seed=j) for j in range(len(steps))])
+    band = np.array([stratified_bootstrap_ci([m[:, j] for m in per_task], seed=j) for j in range(len(steps))])
     lo, hi = stratified_bootstrap_ci([m[:, -1] for m in per_task])
     runs = tuple(len(m) for m in per_task)
     row = {"task": task, "reward": reward, "n_seeds": sum(runs) if task != "all" else min(runs),
@@ -217,6 +218,30 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
         return ("yes" if above else "no"), "— (1 seed)"
     apart = "above" if a["ci_lo"] > b["ci_hi"] else "below" if a["ci_hi"] < b["ci_lo"] else "overlap"
     return ("yes" if above else "no"), apart
+
+
+def bands_apart_from(curves: dict, task: str, reward: str, against: str) -> int | None:
+    """The first shared evaluation step from which ``reward``'s 95 % band lies above ``against``'s at every later
+    evaluation to the end of the budget (None: not even at the last one)."""
+    (s_a, _, b_a, _), (s_b, _, b_b, _) = curves[(task, reward)], curves[(task, against)]
+    shared = sorted(set(s_a) & set(s_b))
+    first = None
+    for x in reversed(shared):
+        if b_a[s_a.index(x), 0] <= b_b[s_b.index(x), 1]:
+            break
+        first = int(x)
+    return first
+
+
+def write_curves(curves: dict, path: Path) -> None:
+    """Every IQM curve point with its 95 % band and runs: the numbers behind curves.png."""
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["task", "reward", "step", "runs", "success_iqm", "band_lo", "band_hi"])
+        for (task, reward), (steps, curve, band, runs) in sorted(curves.items()):
+            for j, step in enumerate(steps):
+                w.writerow([task, reward, int(step), sum(runs), round(float(curve[j]), 3), round(float(band[j, 0]), 3),
+                            round(float(band[j, 1]), 3)])  # fmt: skip
 
 
 def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | None = None) -> list[dict]:
@@ -252,20 +277,26 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     against = "sb3" if root.name == "rl-agent" else "sparse"
     name = "agent" if root.name == "rl-agent" else "reward"
     lines = [f"| task | {name} | seeds | budget | final success IQM [95 % CI] | steps to 50 % | steps to 80 % | "
-             f"IQM above {against}'s at every evaluation from the midpoint | final 95 % CIs apart from {against}'s |",
-             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             f"IQM above {against}'s at every evaluation from the midpoint | final 95 % CIs apart from {against}'s | "
+             f"95 % bands above {against}'s from step to the end |",
+             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     by_key = {(r["task"], r["reward"]): r for r in out}
     header, rest = lines[:], []
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
         seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {sum(curves[('all', r['reward'])][3])} runs"
         above, apart = versus(curves, by_key, r["task"], r["reward"], against)
+        since = "—"
+        if apart not in ("—", "— (1 seed)") and not above.startswith("—"):
+            step = bands_apart_from(curves, r["task"], r["reward"], against)
+            since = "never" if step is None else str(step)
         line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
-                f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} |")  # fmt: skip
+                f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} | {since} |")  # fmt: skip
         (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     (root / "summary.md").write_text("\n".join(lines) + "\n")
+    write_curves(curves, root / "curves.csv")
     plot({k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"}, root / "curves.png")
     return out
 
@@ -360,7 +391,7 @@ def main() -> None:
                 continue
             summarise(root, bench_tasks=all_tasks)
             if a.commit:
-                commit([root / "summary.csv", root / "summary.md", root / "curves.png"], f"bench-rl: {root.name} summary")
+                commit([root / "summary.csv", root / "summary.md", root / "curves.csv", root / "curves.png"], f"bench-rl: {root.name} summary")
     summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
     for r in summary_roots if a.suite == "summary" else [root]:
         rows = summarise(r, bench_tasks=all_tasks)

@@ -43,12 +43,18 @@ def test_summary_rows_intervals_and_versus(tmp_path, bench_rl):
         assert {(r["task"], r["reward"]) for r in csv.DictReader(f)} == set(rows)
     table = (tmp_path / "summary.md").read_text()
     line = next(x for x in table.splitlines() if x.startswith("| a-v3 | hold_r |"))
-    assert line.rstrip(" |").endswith("| yes | above")  # above sparse from the midpoint; intervals apart
+    assert line.endswith("| yes | above | 2500 |")  # above sparse from the midpoint; intervals apart from 2,500 on
     main, other = table.split("Other tasks (calibration")
     assert "| all | hold_r |" in main and "calib-v3" not in main  # calibration runs in a table of their own
     line = next(x for x in other.splitlines() if x.startswith("| calib-v3 | sparse |"))
-    assert "— (1 seed)" not in line and line.endswith("| — | — |")
+    assert "— (1 seed)" not in line and line.endswith("| — | — | — |")
     assert (tmp_path / "curves.png").stat().st_size > 10_000
+    with (tmp_path / "curves.csv").open() as f:
+        points = {(r["task"], r["reward"], int(r["step"])): r for r in csv.DictReader(f)}
+    p = points[("a-v3", "sparse", 7500)]  # 0.0, 0.1, 0.2: its IQM is the middle run
+    assert (int(p["runs"]), float(p["success_iqm"])) == (3, pytest.approx(0.1))
+    assert float(p["band_lo"]) <= 0.1 <= float(p["band_hi"]) and float(p["band_hi"]) <= 0.2
+    assert points[("all", "hold_r", 10000)]["runs"] == "6"
 
 
 def test_first_step_tolerates_float_means(bench_rl):
@@ -81,9 +87,9 @@ def test_pooled_rows_compare_intervals_when_one_task_has_a_single_seed(tmp_path,
     bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
     table = (tmp_path / "summary.md").read_text().splitlines()
     b_row = next(x for x in table if x.startswith("| b-v3 | hold_r |"))
-    assert b_row.endswith("| — (1 seed) |")  # one run per interval: not compared
+    assert b_row.endswith("| — (1 seed) | — |")  # one run per interval: not compared
     all_row = next(x for x in table if x.startswith("| all | hold_r |"))
-    assert "≥ 1 per task, 4 runs" in all_row and all_row.endswith("| yes | above |")  # 4 pooled runs vs 4
+    assert "≥ 1 per task, 4 runs" in all_row and all_row.endswith("| yes | above | 2500 |")  # 4 pooled runs vs 4
 
 
 def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, bench_rl):
@@ -97,11 +103,11 @@ def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, bench_
     bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
     table = (tmp_path / "summary.md").read_text().splitlines()
     all_row = next(x for x in table if x.startswith("| all | hold_r |"))
-    assert "≥ 2 per task, 5 runs" in all_row and all_row.endswith("| — (unequal runs per task) | — |")
+    assert "≥ 2 per task, 5 runs" in all_row and all_row.endswith("| — (unequal runs per task) | — | — |")
     a_row = next(x for x in table if x.startswith("| a-v3 | hold_r |"))
-    assert a_row.endswith("| yes | above |")  # per task the comparison stands
+    assert a_row.endswith("| yes | above | 2500 |")  # per task the comparison stands
     b_row = next(x for x in table if x.startswith("| b-v3 | hold_r |"))
-    assert b_row.endswith("| no | overlap |")  # 2 seeds against 3 on one task: still compared
+    assert b_row.endswith("| no | overlap | never |")  # 2 seeds against 3 on one task: still compared
 
 
 def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, bench_rl):
@@ -136,3 +142,13 @@ def test_ours_command_passes_agent_options_only_when_asked(tmp_path, bench_rl):
     cmd = bench_rl.ours_command("drawer-close-v3", "hold_r", 0, a, tmp_path)
     assert cmd[cmd.index("--n-step") + 1] == "3" and "--plus-sparse" in cmd and "--reward-run" in cmd
     assert "--critic-layer-norm" in cmd
+
+
+def test_bands_apart_from_needs_every_later_evaluation_apart(bench_rl):
+    """A band that separates at 5,000 steps, touches sparse's at 7,500 and separates again counts from 10,000 on."""
+    steps = [0, 2500, 5000, 7500, 10000]
+    hold = np.array([[0, 0, 0.9, 0.5, 1.0], [0, 0, 1.0, 0.6, 1.0], [0, 0, 0.9, 0.6, 0.9]])
+    sparse = np.array([[0, 0, 0.1, 0.5, 0.2], [0, 0, 0.0, 0.5, 0.1], [0, 0, 0.1, 0.6, 0.0]])
+    curves = {("t", r): bench_rl.curve_row("t", r, [m], steps)[1] for r, m in (("hold_r", hold), ("sparse", sparse))}
+    assert bench_rl.bands_apart_from(curves, "t", "hold_r", "sparse") == 10000
+    assert bench_rl.bands_apart_from(curves, "t", "sparse", "hold_r") is None
