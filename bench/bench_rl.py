@@ -199,25 +199,27 @@ def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[fl
     return row, (steps, curve, band, runs)
 
 
-def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tuple[str, str]:
+def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tuple[str, str, str]:
     """The issue's two tests of a reward against the reference (``sparse``; ``sb3`` in the agent suite) on one task:
     is its IQM curve above the reference's at every shared evaluation from the midpoint of the budget on, and do
-    the final 95 % intervals not overlap (``above``/``below``/``overlap``)?"""
+    the final 95 % intervals not overlap (``above``/``below``/``overlap``)? Third: the step from which its 95 % band
+    stays above the reference's (``bands_apart_from``; ``never``), where intervals are compared at all."""
     if reward == against or (task, against) not in curves:
-        return "—", "—"
+        return "—", "—", "—"
     (s_a, c_a, _, k_a), (s_b, c_b, _, k_b) = curves[(task, reward)], curves[(task, against)]
     shared = sorted(set(s_a) & set(s_b))
     if not shared:  # the agent suite: evaluations at different steps (episode boundaries vs exact multiples)
-        return "— (different eval steps)", "—"
+        return "— (different eval steps)", "—", "—"
     if task == "all" and k_a != k_b:  # pooled over tasks, runs per task differ: the pooled IQMs weight the tasks differently
-        return "— (unequal runs per task)", "—"
+        return "— (unequal runs per task)", "—", "—"
     half = [x for x in shared if x >= shared[-1] / 2]
     above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)
     a, b = rows[(task, reward)], rows[(task, against)]
     if min(sum(k_a), sum(k_b)) < 2:  # runs behind each interval (all: pooled)
-        return ("yes" if above else "no"), "— (1 seed)"
+        return ("yes" if above else "no"), "— (1 seed)", "—"
     apart = "above" if a["ci_lo"] > b["ci_hi"] else "below" if a["ci_hi"] < b["ci_lo"] else "overlap"
-    return ("yes" if above else "no"), apart
+    since = bands_apart_from(curves, task, reward, against)
+    return ("yes" if above else "no"), apart, ("never" if since is None else str(since))
 
 
 def bands_apart_from(curves: dict, task: str, reward: str, against: str) -> int | None:
@@ -285,11 +287,7 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
         seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {sum(curves[('all', r['reward'])][3])} runs"
-        above, apart = versus(curves, by_key, r["task"], r["reward"], against)
-        since = "—"
-        if apart not in ("—", "— (1 seed)") and not above.startswith("—"):
-            step = bands_apart_from(curves, r["task"], r["reward"], against)
-            since = "never" if step is None else str(step)
+        above, apart, since = versus(curves, by_key, r["task"], r["reward"], against)
         line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
                 f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} | {since} |")  # fmt: skip
         (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
