@@ -282,6 +282,10 @@ def test_render_flag_errors(tmp_path):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], fps=10, lerobot=tmp_path / "lr")
     with pytest.raises(ValueError, match="nothing to render"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=[], views=0)
+    with pytest.raises(ValueError, match="--episodes-per-pose needs --poses-per-camera"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], episodes_per_pose=3)
+    assert RenderConfig(output=tmp_path, tasks=["reach-v3"]).episodes_per_pose == 2
+    assert RenderConfig(output=tmp_path, tasks=["reach-v3"], poses_per_camera=4).episodes_per_pose == 2
 
 
 def test_start_offset_moves_the_hands_start_and_nothing_else(tmp_path):

@@ -53,8 +53,8 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--camera-jitter", type=float, default=0.0, help="max random camera perturbation (degrees)")
     p.add_argument("--poses-per-camera", type=int, default=0,
                    help="K jittered poses per camera shared across episodes and tasks (0: one per episode)")  # fmt: skip
-    p.add_argument("--episodes-per-pose", type=int, default=2,
-                   help="with --poses-per-camera: consecutive episodes sharing a pose")  # fmt: skip
+    p.add_argument("--episodes-per-pose", type=int, default=None,
+                   help="with --poses-per-camera: consecutive episodes sharing a pose (default 2)")  # fmt: skip
     p.add_argument("--tasks-per-pose", type=int, default=0,
                    help="with --poses-per-camera: each block of N tasks (in --tasks order) gets its own K pose groups "
                         "(more viewpoints and looks); 0: all tasks share them")  # fmt: skip

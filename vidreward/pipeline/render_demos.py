@@ -85,8 +85,9 @@ class RenderConfig:
     camera_jitter: float = 0.0  # max random camera perturbation in degrees (see Jitter.sample)
     poses_per_camera: int = 0  # K > 0: K jittered poses per camera shared by every task (so same-task and
     # other-task negatives can share the positive's viewpoint); 0: a pose per episode
-    episodes_per_pose: int = 2  # with K: episode e uses pose (e // M) % K, so consecutive episodes pair up
-    # (a validation or test split of two episodes per task still has a same-pose pair)
+    episodes_per_pose: int | None = None  # with K: episode e uses pose (e // M) % K, so consecutive episodes pair
+    # up (a validation or test split of two episodes per task still has a same-pose pair); None: 2 with K, and
+    # giving it without K is an error (it would be ignored)
     tasks_per_pose: int = 0  # with K: N > 0 gives each block of N tasks (in --tasks order; the last block takes the
     # remainder) its own K pose groups, so the data holds about len(tasks) / N times more viewpoints and looks;
     # 0: every task shares the same K (with E episodes per task only E / M groups exist, however many tasks)
@@ -155,6 +156,10 @@ class RenderConfig:
             raise ValueError(f"--fps {self.fps:g} keeps no frame after success with {self.tail_steps} tail steps")
         if self.lerobot is not None and self.fps != CONTROL_HZ:
             raise ValueError(f"--lerobot records every control step: use --fps {CONTROL_HZ:g} with it")
+        if self.episodes_per_pose is not None and not self.poses_per_camera:
+            raise ValueError("--episodes-per-pose needs --poses-per-camera K (without K every episode has its own poses)")
+        if self.episodes_per_pose is None:
+            self.episodes_per_pose = 2
         if self.poses_per_camera < 0 or self.episodes_per_pose < 1:
             raise ValueError("--poses-per-camera must be >= 0 and --episodes-per-pose >= 1")
         if self.tasks_per_pose < 0:
