@@ -19,7 +19,9 @@ Evidence, small and plain, committed (``--commit`` commits each finished run's f
     docs/results/rl/<task>/<reward>/seed<k>/eval.csv   step, success_rate, return_env, episodes
     docs/results/rl/<task>/<reward>/seed<k>/run.json   the exact command, versions, commit, wall time, steps/s
     docs/results/rl/summary.csv                        task, reward, n_seeds, budget, final success IQM, ci_lo,
-                                                       ci_hi, steps_to_50, steps_to_80 (IQM curve)
+                                                       ci_hi, steps_to_50, steps_to_80 (IQM curve), then
+                                                       final_return_iqm, return_ci_lo, return_ci_hi (the last
+                                                       evaluation's env return; per task, empty in ``all`` rows)
     docs/results/rl/summary.md, curves.png             the table and the per-task IQM curves with 95 % bands
     docs/results/rl/curves.csv                         task, reward, step, runs, success_iqm, band_lo, band_hi
 
@@ -181,9 +183,17 @@ def first_step(steps: list[float], curve: np.ndarray, level: float) -> int | Non
     return int(steps[hit[0]]) if len(hit) else None
 
 
-def success_matrix(runs: list[list[dict]], steps: list[float]) -> np.ndarray:
-    """(runs, steps) success rates at ``steps``."""
-    return np.array([[next(r["success_rate"] for r in rows if r["step"] == s) for s in steps] for rows in runs])
+def success_matrix(runs: list[list[dict]], steps: list[float], key: str = "success_rate") -> np.ndarray:
+    """(runs, steps) success rates (or another eval.csv column, ``key``) at ``steps``."""
+    return np.array([[next(r[key] for r in rows if r["step"] == s) for s in steps] for rows in runs])
+
+
+def final_return(runs: list[list[dict]], steps: list[float]) -> dict:
+    """IQM and 95 % bootstrap interval of the evaluation episodes' env return at the last shared step: where no
+    reward succeeds, whether a reward moves the policy toward the task (Meta-World's dense reward) or away."""
+    last = success_matrix(runs, steps[-1:], "return_env")[:, 0]
+    lo, hi = stratified_bootstrap_ci([last])
+    return {"final_return_iqm": round(iqm(last), 1), "return_ci_lo": round(lo, 1), "return_ci_hi": round(hi, 1)}
 
 
 def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[float]) -> tuple[dict, tuple]:
@@ -259,7 +269,7 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
             steps = [s for s in steps if s <= budget]
         mats[(task, reward)] = (steps, success_matrix(runs, steps))
         row, curves[(task, reward)] = curve_row(task, reward, [mats[(task, reward)][1]], steps)
-        out.append(row)
+        out.append(row | final_return(runs, steps))
     tasks = sorted(bench_tasks or {t for t, _ in groups})
     for reward in sorted({r for _, r in groups}):
         if len(tasks) < 2 or any((t, reward) not in mats for t in tasks):
@@ -269,7 +279,7 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
             continue
         per_task = [mats[(t, reward)][1][:, [mats[(t, reward)][0].index(s) for s in steps]] for t in tasks]
         row, curves[("all", reward)] = curve_row("all", reward, per_task, steps)
-        out.append(row)
+        out.append(row | dict.fromkeys(("final_return_iqm", "return_ci_lo", "return_ci_hi")))  # returns: per task only
     if not out:
         return out
     with (root / "summary.csv").open("w", newline="") as f:
@@ -278,18 +288,21 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
         w.writerows(out)
     against = "sb3" if root.name == "rl-agent" else "sparse"
     name = "agent" if root.name == "rl-agent" else "reward"
-    lines = [f"| task | {name} | seeds | budget | final success IQM [95 % CI] | steps to 50 % | steps to 80 % | "
+    lines = [f"| task | {name} | seeds | budget | final success IQM [95 % CI] | final env return IQM [95 % CI] | "
+             f"steps to 50 % | steps to 80 % | "
              f"IQM above {against}'s at every evaluation from the midpoint | final 95 % CIs apart from {against}'s | "
              f"95 % bands above {against}'s from step to the end |",
-             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     by_key = {(r["task"], r["reward"]): r for r in out}
     header, rest = lines[:], []
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
         seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {sum(curves[('all', r['reward'])][3])} runs"
         above, apart, since = versus(curves, by_key, r["task"], r["reward"], against)
+        ret = "—" if r["final_return_iqm"] is None or np.isnan(r["final_return_iqm"]) else (
+            f"{r['final_return_iqm']:.0f} [{r['return_ci_lo']:.0f}, {r['return_ci_hi']:.0f}]")
         line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
-                f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {s50} | {s80} | {above} | {apart} | {since} |")  # fmt: skip
+                f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {ret} | {s50} | {s80} | {above} | {apart} | {since} |")  # fmt: skip
         (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]

@@ -44,6 +44,10 @@ def test_summary_rows_intervals_and_versus(tmp_path, bench_rl):
     table = (tmp_path / "summary.md").read_text()
     line = next(x for x in table.splitlines() if x.startswith("| a-v3 | hold_r |"))
     assert line.endswith("| yes | above | 2500 |")  # above sparse from the midpoint; intervals apart from 2,500 on
+    assert "| 1.00 [1.00, 1.00] | 10 [10, 10] |" in line  # every seed's final env return is 10 x 1.0
+    assert (hr["final_return_iqm"], rows[("all", "hold_r")]["final_return_iqm"]) == (10.0, None)  # per task only
+    b = rows[("b-v3", "hold_r")]  # final returns 6, 7, 8: IQM 7, the interval within the runs' range
+    assert b["final_return_iqm"] == pytest.approx(7.0) and 6.0 <= b["return_ci_lo"] <= 7.0 <= b["return_ci_hi"] <= 8.0
     main, other = table.split("Other tasks (calibration")
     assert "| all | hold_r |" in main and "calib-v3" not in main  # calibration runs in a table of their own
     line = next(x for x in other.splitlines() if x.startswith("| calib-v3 | sparse |"))
