@@ -101,3 +101,20 @@ def test_train_rotate_reaches_the_encoder_and_is_off_for_a_frozen_trunk(tmp_path
     ang, _ = _blob_angles(pre(frames, augment=True)[:, :1] + 1)
     assert 36 <= ang.abs().max() <= 47
     assert torch.allclose(_blob_angles(pre(frames)[:, :1] + 1)[0], torch.zeros(256), atol=1e-3)  # eval: upright
+
+
+def test_bf16_training_forward_is_close_to_fp32_and_eval_stays_exact():
+    from vidreward.models import ModelConfig, build_model
+
+    torch.manual_seed(0)
+    model = build_model("ranking", ModelConfig(encoder=EncoderConfig(resolution=32, augment=False)))
+    frames = torch.randint(0, 256, (6, 32, 32, 3), dtype=torch.uint8)
+    model.train()
+    ref = model.encode(frames)
+    model.train_bf16 = True
+    low = model.encode(frames)
+    assert low.dtype == torch.float32  # heads and losses see fp32
+    assert not torch.equal(low, ref) and (low - ref).abs().max() < 0.1  # bf16-rounded, LayerNorm'd features
+    model.eval()  # validation and serving: fp32 whatever training used
+    with torch.no_grad():
+        assert torch.equal(model.encode(frames), ref)

@@ -7,11 +7,12 @@ import sys
 import numpy as np
 import pytest
 import torch
+import yaml
 from factories import brightness_clips, write_frame_shards
 
 from vidreward.eval.metrics import mean_voc
 from vidreward.models import load_reward
-from vidreward.pipeline.train import TrainConfig, TrainingDiverged, run_train
+from vidreward.pipeline.train import TrainConfig, TrainingDiverged, native_bf16, run_train
 
 TINY = dict(resolution=16, groups=8, frames_per_group=4, num_workers=0, threads=1)
 
@@ -30,12 +31,16 @@ def rows(path):
         return list(csv.DictReader(f))
 
 
-def test_ranking_learns_brightness_order(shards, tmp_path):
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_ranking_learns_brightness_order(shards, tmp_path, precision):
     root, clips = shards
-    run_train(TrainConfig(shards=root, output=tmp_path / "run", models=["ranking"], steps=300, val_every=100, **TINY))
+    run_train(TrainConfig(shards=root, output=tmp_path / "run", models=["ranking"], steps=300, val_every=100,
+                          precision=precision, **TINY))  # fmt: skip
     rm = load_reward(tmp_path / "run" / "ranking")
     curves = [rm.reward(clips[c], clips[c][-1]) for c in ["clip08", "clip09"]]  # held-out clips
     assert mean_voc(curves) > 0.9
+    saved = yaml.safe_load((tmp_path / "run" / "ranking" / "config.yaml").read_text())
+    assert saved["train"]["precision"] == precision
     assert rows(tmp_path / "run" / "ranking" / "metrics.csv")[-1]["val/voc"]
     for f in ["config.yaml", "best.pt", "last.pt", "metrics.csv"]:
         assert (tmp_path / "run" / "ranking" / f).exists()
@@ -203,3 +208,10 @@ def test_relational_pairing_trains_serves_and_refuses_a_mismatched_resume(shards
     # A boolean field names the switch a user types, not a flag that does not exist (`--augment`).
     with pytest.raises(ValueError, match=r"trained with --no-augment not given \(now given\); resume"):
         run_train(TrainConfig(output=tmp_path / "run", steps=4, resume=True, **{**base, "augment": False}))
+
+
+def test_precision_auto_resolves_to_what_the_device_computes_natively(tmp_path):
+    cfg = TrainConfig(shards=tmp_path, output=tmp_path / "run", precision="auto")
+    assert cfg.precision == ("bf16" if native_bf16("cpu") else "fp32")
+    with pytest.raises(ValueError, match="--precision must be one of"):
+        TrainConfig(shards=tmp_path, output=tmp_path / "run", precision="fp16")

@@ -68,6 +68,7 @@ class RewardModel(nn.Module):
         self.pre = Preprocess(cfg.encoder)
         self.encoder = build_encoder(cfg.encoder)
         self.feature_cache = None  # a FeatureCache of the frozen trunk's features (attach_feature_cache)
+        self.train_bf16 = False  # training only: the image encoder under bfloat16 autocast (`train --precision`)
 
     def encode(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:
         """(N, H, W, 3) uint8 -> (N, F) features. A frozen pretrained trunk is never augmented (its features
@@ -75,7 +76,9 @@ class RewardModel(nn.Module):
         if self.encoder.frozen:
             feats = self.feature_cache.get(frames, self.trunk_features) if self.feature_cache is not None else None
             return self.encoder.head(feats if feats is not None else self.trunk_features(frames))
-        return self.encoder(self.pre(frames, augment))
+        x = self.pre(frames, augment)
+        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
+            return self.encoder(x).float()  # heads and losses in fp32
 
     @torch.no_grad()
     def trunk_features(self, frames: torch.Tensor) -> torch.Tensor:

@@ -16,6 +16,7 @@ import logging
 import math
 import multiprocessing as mp
 import os
+import re
 import subprocess
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -38,6 +39,20 @@ from vidreward.models.feature_cache import attach_feature_cache
 
 log = logging.getLogger(__name__)
 DEFAULT_MODELS = ("ranking", "discriminator", "hold_r", "hold_c")
+
+
+PRECISIONS = ("fp32", "bf16", "auto")
+
+
+def native_bf16(device: str) -> bool:
+    """Whether ``device`` computes bfloat16 natively (else bf16 autocast is emulated, and slower than fp32)."""
+    if device.startswith("cuda"):
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:  # not Linux: no way to tell, stay fp32
+        return False
+    return bool(re.search(r"\b(avx512_bf16|amx_bf16)\b", flags))
 
 
 class TrainingDiverged(RuntimeError):
@@ -76,6 +91,9 @@ class TrainConfig:
     force: bool = False
     threads: int | None = None  # torch CPU threads per process (default: all cores / world size / jobs)
     jobs: int = 1  # models trained at once, one process each (pays where cores outnumber one process's good threads)
+    precision: str = "fp32"  # fp32 | bf16 (the image encoder's training forward in bfloat16 autocast; weights, heads,
+    # losses, optimiser and validation stay fp32) |
+    # auto (bf16 where the device computes it natively: a CPU with avx512_bf16 or amx_bf16, a bf16 GPU)
 
     def __post_init__(self) -> None:
         self.shards, self.output = Path(self.shards), Path(self.output)
@@ -100,6 +118,10 @@ class TrainConfig:
             raise ValueError(f"--jobs must be positive, got {self.jobs}")
         if not 0.0 <= self.cross_view_prob <= 1.0:
             raise ValueError(f"--cross-view-prob must be in [0, 1], got {self.cross_view_prob}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"--precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        if self.precision == "auto":
+            self.precision = "bf16" if native_bf16(self.device) else "fp32"
 
     def steps_for(self, model: str) -> int:
         return self.model_steps.get(model, self.steps)
@@ -139,7 +161,7 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
 # Train settings a resume may change: how long and where it runs, not what it trains on or how. The shards folder may
 # move (the manifest fingerprint must match instead); the model config has its own check above.
 RESUMABLE = ("steps", "model_steps", "models", "resume", "force", "threads", "jobs", "device", "num_workers",
-             "output", "shards", "pretrained_path")  # fmt: skip
+             "output", "shards", "pretrained_path", "precision")  # fmt: skip
 
 
 def train_record(cfg: TrainConfig) -> dict:
@@ -274,6 +296,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     torch.manual_seed(cfg.seed)
     mcfg = cfg.model_config()
     model = build_model(name, mcfg).to(device)
+    model.train_bf16 = cfg.precision == "bf16"
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resumed is not None:
         check_resumable(last_path, resumed.get("model_config", {}), mcfg)

@@ -60,6 +60,9 @@ def _train(p):
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads per process (default: cores / jobs)")
     p.add_argument("--jobs", type=int, default=d["jobs"].default,
                    help="models trained at once, one process each (default 1: one after another)")  # fmt: skip
+    p.add_argument("--precision", default=d["precision"].default, choices=["fp32", "bf16", "auto"],
+                   help="forward pass in bfloat16 autocast (bf16), fp32, or auto: bf16 where the CPU (avx512_bf16, "
+                        "amx_bf16) or GPU computes it natively; weights, optimiser and validation stay fp32")  # fmt: skip
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", help="continue from last.pt")
     g.add_argument("--force", action="store_true", help="overwrite an existing run")
@@ -82,7 +85,7 @@ def _train(p):
             finetune=a.finetune,
             augment=not a.no_augment, rotate=a.rotate, cross_view_prob=a.cross_view_prob, pairing=a.pairing, alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
-            force=a.force, threads=a.threads, jobs=a.jobs,
+            force=a.force, threads=a.threads, jobs=a.jobs, precision=a.precision,
         )  # fmt: skip
         try:
             results = run_train(cfg)
