@@ -14,6 +14,9 @@ EPISODES ?= 24
 TRAIN_STEPS ?= 3000
 MODEL_STEPS ?= ranking=6000
 TRAIN_FLAGS ?=
+# The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
+# fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
+PRECISION ?= auto
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 comma := ,
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -71,7 +74,7 @@ shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet $(D
 # --- reward models -------------------------------------------------------------------------------
 $(RUN)/done: $(DATA)/shards/manifest.parquet
 	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(if $(MODEL_STEPS),--model-steps $(MODEL_STEPS)) \
-		$(TRAIN_FLAGS) --resume
+		--precision $(PRECISION) $(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done
