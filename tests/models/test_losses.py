@@ -4,7 +4,8 @@ import torch
 from factories import brightness_clips, write_frame_shards
 
 from vidreward.datasets.sampler import ClipGroupSampler
-from vidreward.models import REWARD_MODELS, EncoderConfig, ModelConfig, build_model
+from vidreward.models import REWARD_MODELS, EncoderConfig, FrozenReward, ModelConfig, build_model
+from vidreward.models.encoder import Preprocess
 from vidreward.models.hold_c import triplet_loss
 
 
@@ -206,5 +207,43 @@ def test_relational_pairing_sees_only_the_frame_goal_difference(name):
 
 
 def test_unknown_pairing_is_refused():
-    with pytest.raises(ValueError, match="pairing must be one of concat, relational"):
+    with pytest.raises(ValueError, match="pairing must be one of concat, relational, early"):
         tiny_cfg(pairing="film")
+    with pytest.raises(ValueError, match="--pairing early needs --encoder conv"):
+        ModelConfig(encoder=EncoderConfig(kind="efficientnet_lite0"), pairing="early")
+
+
+@pytest.mark.parametrize("name", ["ranking", "hold_r", "discriminator"])
+def test_early_pairing_encodes_each_frame_with_its_goal(name):
+    torch.manual_seed(0)
+    model = build_model(name, tiny_cfg(pairing="early"))
+    assert model.early and model.encoder.convs[0].in_channels == 6
+    loss, _ = model(tiny_batch())
+    loss.backward()
+    assert torch.isfinite(loss) and model.encoder.convs[0].weight.grad.abs().sum() > 0
+    model.eval()
+    rng = np.random.default_rng(1)
+    frames = torch.from_numpy(rng.integers(0, 255, (6, 16, 16, 3), dtype=np.uint8))
+    rm = FrozenReward(model)
+    r = rm.reward(frames, frames[0].numpy())
+    # The reward of a frame depends on its goal (the pair is encoded together), and the matrix form agrees.
+    assert not np.allclose(r, rm.reward(frames, frames[1].numpy()))
+    np.testing.assert_allclose(rm.reward_matrix(frames, frames[:2])[0], r, atol=1e-5)
+
+
+def test_early_pairing_leaves_hold_c_and_goal_free_ranking_per_frame():
+    for name in ("hold_c", "ranking_goalfree"):
+        model = build_model(name, tiny_cfg(pairing="early"))
+        assert not model.early and model.encoder.convs[0].in_channels == 3
+
+
+def test_stacked_frame_and_goal_are_augmented_alike():
+    cfg = EncoderConfig(resolution=16, feature_dim=16, channels=8, rotate=20.0)
+    pre = Preprocess(cfg)
+    x = pre.resize(torch.from_numpy(np.random.default_rng(0).integers(0, 255, (8, 16, 16, 3), dtype=np.uint8)))
+    torch.manual_seed(0)
+    out = pre.normalise(torch.cat([x, x], 1), augment=True)
+    torch.testing.assert_close(out[:, :3], out[:, 3:])  # same crop, shift, rotation and colour draws
+    assert not torch.allclose(out[:, :3], pre.normalise(x))  # and augmented
+    torch.manual_seed(0)
+    torch.testing.assert_close(pre.normalise(x, augment=True), out[:, :3])  # as a single frame is

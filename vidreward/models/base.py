@@ -36,10 +36,13 @@ class ModelConfig:
     embed_dim: int = 32  # HOLD-C embedding size
     anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
     pairing: str = "concat"  # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
+    # | early (the frame and its goal stacked as one 6-channel image into the conv encoder)
 
     def __post_init__(self) -> None:
         if self.pairing not in PAIRINGS:
             raise ValueError(f"pairing must be one of {', '.join(PAIRINGS)}, got {self.pairing!r}")
+        if self.pairing == "early" and self.encoder.kind != "conv":
+            raise ValueError(f"--pairing early needs --encoder conv (a pretrained {self.encoder.kind} trunk takes 3-channel frames)")
 
     def to_dict(self) -> dict:
         d = asdict(replace(self, encoder=replace(self.encoder, weights=None)))
@@ -59,6 +62,7 @@ class RewardModel(nn.Module):
 
     name = "base"
     needs_goal = True
+    pairs_goal = True  # a goal-conditioned head on (frame, goal) pairs (HOLD-C and the goal-free ranking: False)
     val_metric = "voc"  # what best.pt is chosen by
     anchored = False  # reward_from_features takes the features of the episode's start frame s_0 too
 
@@ -66,13 +70,18 @@ class RewardModel(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.pre = Preprocess(cfg.encoder)
-        self.encoder = build_encoder(cfg.encoder)
+        # Early fusion: "features" are the frame's pixels, and the encoder sees a frame and its goal together
+        # (``pair``); only the goal-conditioned heads do it, HOLD-C keeps a per-frame encoder.
+        self.early = cfg.pairing == "early" and self.pairs_goal and cfg.goal_conditioned
+        self.encoder = build_encoder(cfg.encoder, in_channels=6 if self.early else 3)
         self.feature_cache = None  # a FeatureCache of the frozen trunk's features (attach_feature_cache)
         self.train_bf16 = False  # training only: the image encoder under bfloat16 autocast (`train --precision`)
 
     def encode(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:
         """(N, H, W, 3) uint8 -> (N, F) features. A frozen pretrained trunk is never augmented (its features
         are per frame, cacheable); only its head trains."""
+        if self.early:  # pixels in [0, 1], flat; normalised, augmented and encoded with their goal in ``pair``
+            return self.pre.resize(frames).flatten(1)
         if self.encoder.frozen:
             feats = self.feature_cache.get(frames, self.trunk_features) if self.feature_cache is not None else None
             return self.encoder.head(feats if feats is not None else self.trunk_features(frames))
@@ -92,6 +101,24 @@ class RewardModel(nn.Module):
         feats = self.encode(flat, augment=self.training)
         return feats[: g * k].view(g, k, -1), feats[g * k :]
 
+    def pair(self, fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
+        """A goal-conditioned head's input for frame features ``fs`` and goal features ``fg`` (..., F).
+
+        ``concat`` and ``relational`` pair per-frame features (``pair_features``). ``early`` stacks the frame
+        and its goal as one 6-channel image and encodes the pair: the first convolution sees both, so the model
+        can compute where and how the frame differs from its goal (the pixel baseline's cue, which carries to a
+        new camera since both images share it) and learn which differences are progress. Training augments
+        the two halves with the same crop, shift and colour draws, so they stay pixel-aligned as in RL (the
+        policy's frames and goal come from one fixed camera). Each (frame, goal) pair costs an encoder pass.
+        """
+        if not self.early:
+            return pair_features(fs, fg, self.cfg.pairing)
+        s, lead = self.cfg.encoder.resolution, fs.shape[:-1]
+        x = torch.cat([fs.reshape(-1, 3, s, s), fg.reshape(-1, 3, s, s)], dim=1)
+        x = self.pre.normalise(x, augment=self.training)
+        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
+            return self.encoder(x).float().view(*lead, -1)
+
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         raise NotImplementedError
 
@@ -107,12 +134,12 @@ class RewardModel(nn.Module):
         return self.reward_from_features(fs, fg)
 
 
-PAIRINGS = ("concat", "relational")
+PAIRINGS = ("concat", "relational", "early")
 
 
 def pair_dim(cfg: ModelConfig) -> int:
     """Input size of a goal-conditioned head."""
-    return (3 if cfg.pairing == "concat" else 2) * cfg.encoder.feature_dim
+    return {"concat": 3, "relational": 2, "early": 1}[cfg.pairing] * cfg.encoder.feature_dim
 
 
 def pair_features(fs: torch.Tensor, fg: torch.Tensor, pairing: str = "concat") -> torch.Tensor:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from vidreward.models.base import ModelConfig, RewardModel, pair_dim, pair_features
+from vidreward.models.base import ModelConfig, RewardModel, pair_dim
 from vidreward.nn import mlp
 
 
@@ -24,7 +24,7 @@ class SameClipDiscriminator(RewardModel):
         self.head = mlp(pair_dim(cfg), cfg.hidden, 1)
 
     def logit(self, fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
-        return self.head(pair_features(fs, fg, self.cfg.pairing)).squeeze(-1)
+        return self.head(self.pair(fs, fg)).squeeze(-1)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         fs, fg = self.encode_batch(batch)

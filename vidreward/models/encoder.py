@@ -90,27 +90,40 @@ class Preprocess(nn.Module):
         self.register_buffer("std", torch.tensor(std).view(1, 3, 1, 1))
 
     def forward(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:
+        return self.normalise(self.resize(frames), augment)
+
+    def resize(self, frames: torch.Tensor) -> torch.Tensor:
+        """``(B, H, W, 3) uint8`` -> ``(B, 3, S, S)`` float in [0, 1] at the model's resolution."""
         x = frames.permute(0, 3, 1, 2).float().div_(255.0)
         s = self.cfg.resolution
         if x.shape[-2:] != (s, s):
             x = F.interpolate(x, size=(s, s), mode="bilinear", antialias=True, align_corners=False)
+        return x
+
+    def normalise(self, x: torch.Tensor, augment: bool = False) -> torch.Tensor:
+        """``(B, 3k, S, S)`` in [0, 1] (k images stacked on channels, e.g. a frame and its goal) -> normalised,
+        augmented when ``augment``: the k images of a sample share every draw, so they stay aligned."""
         if augment and self.cfg.augment:
             x = self._augment(x)
-        return (x - self.mean) / self.std
+        b, c, h, w = x.shape
+        return ((x.view(b, c // 3, 3, h, w) - self.mean[:, None]) / self.std[:, None]).view(b, c, h, w)
 
     def _augment(self, x: torch.Tensor) -> torch.Tensor:
-        """Per-sample random resized crop + shift (+ rotation) and colour jitter, vectorised over the batch."""
-        b, dev = x.shape[0], x.device
+        """Per-sample random resized crop + shift (+ rotation) and colour jitter, vectorised over the batch; the
+        3-channel images stacked in a sample get the same draws."""
+        b, c, h, w = x.shape
+        dev = x.device
         x = random_crop_shift(x, self.cfg.crop_scale, self.cfg.shift_pad, max_rotation=self.cfg.rotate)
         j = self.cfg.color_jitter
         if j > 0:
-            u = lambda *shape: (torch.rand(b, *shape, device=dev) * 2 - 1) * j
-            gray = x.mean(dim=1, keepdim=True)
+            x = x.view(b, c // 3, 3, h, w)
+            u = lambda *shape: (torch.rand(b, 1, *shape, device=dev) * 2 - 1) * j
+            gray = x.mean(dim=2, keepdim=True)
             x = gray + (x - gray) * (1 + u(1, 1, 1))  # saturation
-            mean = x.mean(dim=(1, 2, 3), keepdim=True)
+            mean = x.mean(dim=(2, 3, 4), keepdim=True)
             x = (x - mean) * (1 + u(1, 1, 1)) + mean  # contrast
             x = x * (1 + u(1, 1, 1)) * (1 + 0.5 * u(3, 1, 1))  # brightness, per-channel gain (white balance)
-            x = x.clamp(0, 1)
+            x = x.clamp(0, 1).view(b, c, h, w)
         return x
 
 
@@ -118,11 +131,11 @@ class ConvEncoder(nn.Module):
     """Four stride-2 3x3 convolutions (64x64 -> 4x4), a linear layer and LayerNorm: small enough to train
     and serve at thousands of frames/s on a 2-core CPU."""
 
-    def __init__(self, cfg: EncoderConfig):
+    def __init__(self, cfg: EncoderConfig, in_channels: int = 3):
         super().__init__()
         c = cfg.channels
         self.convs = nn.Sequential(
-            nn.Conv2d(3, c, 3, 2, 1), nn.ReLU(inplace=True),
+            nn.Conv2d(in_channels, c, 3, 2, 1), nn.ReLU(inplace=True),
             nn.Conv2d(c, c, 3, 2, 1), nn.ReLU(inplace=True),
             nn.Conv2d(c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
             nn.Conv2d(2 * c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
@@ -251,9 +264,12 @@ def dinov2(cfg: EncoderConfig) -> PretrainedTrunk:
     return PretrainedTrunk(cfg, net, net.width, spatial=False)
 
 
-def build_encoder(cfg: EncoderConfig) -> nn.Module:
+def build_encoder(cfg: EncoderConfig, in_channels: int = 3) -> nn.Module:
+    """The encoder of ``cfg``; ``in_channels`` 6 (a frame and its goal stacked) only for ``conv``."""
     if cfg.kind == "conv":
-        return ConvEncoder(cfg)
+        return ConvEncoder(cfg, in_channels)
+    if in_channels != 3:
+        raise ValueError(f"encoder {cfg.kind} takes 3-channel frames, not {in_channels}")
     if cfg.kind == "dinov2":
         return dinov2(cfg)
     return efficientnet_lite0(cfg) if cfg.kind == "efficientnet_lite0" else resnet(cfg)

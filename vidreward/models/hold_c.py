@@ -21,6 +21,7 @@ from vidreward.models.base import ModelConfig, RewardModel
 
 class HoldC(RewardModel):
     name = "hold_c"
+    pairs_goal = False
 
     def __init__(self, cfg: ModelConfig):
         super().__init__(cfg)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from vidreward.models.base import ModelConfig, RewardModel, pair_dim, pair_features
+from vidreward.models.base import ModelConfig, RewardModel, pair_dim
 from vidreward.nn import mlp
 
 
@@ -24,7 +24,7 @@ class HoldR(RewardModel):
 
     def distance(self, fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
         """d(s, g) >= 0 in seconds."""
-        return F.softplus(self.head(pair_features(fs, fg, self.cfg.pairing)).squeeze(-1))
+        return F.softplus(self.head(self.pair(fs, fg)).squeeze(-1))
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         fs, fg = self.encode_batch(batch)
@@ -35,7 +35,12 @@ class HoldR(RewardModel):
         gt = torch.cat([t, batch["goal_time"][:, None]], 1)  # (G, K+1)
         delta = gt[:, None, :] - t[:, :, None]  # [g, i, j] = t_goal_j - t_i
         mask = (delta > 0).float()  # strictly later goals (times are whole frames apart)
-        pred = self.distance(fs[:, :, None].expand(-1, -1, k + 1, -1), goals[:, None].expand(-1, k, -1, -1))
+        if self.early:  # a pass per pair: one strictly later goal per frame, drawn uniformly, not all K + 1
+            pick = (torch.rand_like(mask) * mask).argmax(-1, keepdim=True)  # (G, K, 1)
+            mask, delta = mask.gather(-1, pick)[..., 0], delta.gather(-1, pick)[..., 0]
+            pred = self.distance(fs, goals.gather(1, pick.expand(-1, -1, d)))
+        else:
+            pred = self.distance(fs[:, :, None].expand(-1, -1, k + 1, -1), goals[:, None].expand(-1, k, -1, -1))
         loss = (((pred - delta) ** 2) * mask).sum() / mask.sum().clamp(min=1)
         mae = ((pred - delta).abs() * mask).sum() / mask.sum().clamp(min=1)
         return loss, {"mae_s": mae.detach()}

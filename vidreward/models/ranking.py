@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from vidreward.models.base import ModelConfig, RewardModel, pair_dim, pair_features
+from vidreward.models.base import ModelConfig, RewardModel, pair_dim
 from vidreward.nn import mlp
 
 
@@ -32,7 +32,7 @@ class Ranking(RewardModel):
 
     def utility(self, fs: torch.Tensor, fg: torch.Tensor | None) -> torch.Tensor:
         """u(s, g): (..., F) features -> (...) utilities."""
-        x = pair_features(fs, fg, self.cfg.pairing) if self.needs_goal else fs
+        x = self.pair(fs, fg) if self.needs_goal else fs
         return self.head(x).squeeze(-1)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:

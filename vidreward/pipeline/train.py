@@ -82,7 +82,7 @@ class TrainConfig:
     augment: bool = True
     rotate: float = 0.0  # max in-plane rotation (degrees) of the training augmentation; 0: none
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
-    pairing: str = "concat"  # goal-conditioned heads: concat | relational (vidreward.models.base.pair_features);
+    pairing: str = "concat"  # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
