@@ -5,7 +5,8 @@ frames better than the pixel baseline and the discriminator tells the true goal'
 Both head pairings are trained. The concat heads may score a frame without its goal (the square's position alone
 gives progress here); relational heads see only frame - goal feature differences, so the goal frame's own random
 brightness and distractor enter every score: on this fixture they order frames less well (about 0.75 at 300 and
-at 600 steps), still far above the pixel distance."""
+at 600 steps), still far above the pixel distance. Early fusion (the frame and its goal as one image) orders them
+at 0.99."""
 
 import numpy as np
 import pytest
@@ -31,7 +32,7 @@ def moving_object_clip(rng: np.random.Generator, row: int) -> np.ndarray:
     return out
 
 
-@pytest.fixture(scope="module", params=["concat", "relational"])
+@pytest.fixture(scope="module", params=["concat", "relational", "early"])
 def result(request, tmp_path_factory):
     root = tmp_path_factory.mktemp(f"learns-{request.param}")
     rng = np.random.default_rng(0)
@@ -53,7 +54,7 @@ def test_pixel_distance_fails_on_this_fixture(result):
 
 
 def test_ranking_orders_frames_where_pixel_distance_fails(result):
-    assert result["ranking"]["voc"] > (0.8 if result["pairing"] == "concat" else 0.7)
+    assert result["ranking"]["voc"] > (0.7 if result["pairing"] == "relational" else 0.8)
     assert result["ranking"]["voc"] > result["pixel"]["voc"] + 0.3
 
 

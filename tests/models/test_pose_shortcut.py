@@ -27,7 +27,7 @@ def posed_clip(rng: np.random.Generator, pose: int) -> np.ndarray:
     return out
 
 
-def train_disc(root, with_pose: bool):
+def train_disc(root, with_pose: bool, pairing: str = "concat", seed: int = 0):
     rng = np.random.default_rng(0)
     clips, cols = {}, {"pose": {}, "source_video": {}}
     for i in range(32):
@@ -38,7 +38,8 @@ def train_disc(root, with_pose: bool):
         cols.pop("pose")
     shards = write_frame_shards(root / "shards", clips, {c: "slide" for c in clips}, columns=cols)
     run_train(TrainConfig(shards=shards, output=root / "run", models=["discriminator"], steps=150, val_every=150,
-                          resolution=SIZE, groups=16, frames_per_group=4, num_workers=0, threads=2))  # fmt: skip
+                          resolution=SIZE, groups=16, frames_per_group=4, num_workers=0, threads=2,
+                          pairing=pairing, seed=seed))  # fmt: skip
     return load_reward(root / "run" / "discriminator"), clips
 
 
@@ -61,3 +62,14 @@ def test_pose_matched_negatives_remove_the_viewpoint_shortcut(tmp_path, with_pos
         assert 0.3 < score < 0.7, score  # nothing but the pose separates clips: chance
     else:
         assert score > 0.8, score  # unmatched negatives teach the discriminator to match viewpoints
+
+
+def test_early_fusion_stays_at_chance_on_another_poses_goal(tmp_path):
+    """The frame and its goal in one image: a goal from another pose is a misaligned pair no training pair was
+    (relational pairing extrapolates such differences to 0.23, docs/BENCHMARKS.md). Early fusion stays near chance;
+    single seeds spread (0.70, 0.38, 0.52 for seeds 0-2), so two are averaged."""
+    scores = []
+    for seed in (0, 1):
+        disc, clips = train_disc(tmp_path / f"s{seed}", True, pairing="early", seed=seed)
+        scores.append(other_pose_auroc(disc, clips))
+    assert 0.3 < np.mean(scores) < 0.7, scores

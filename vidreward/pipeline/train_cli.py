@@ -54,7 +54,8 @@ def _train(p):
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
     p.add_argument("--pairing", default=d["pairing"].default, choices=list(PAIRINGS),
                    help="how goal-conditioned heads see a frame and its goal: concat [f(s), f(g), f(s)f(g)] (default) or "
-                        "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone)")  # fmt: skip
+                        "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone) or early (frame and goal stacked as "
+                        "one 6-channel image into the conv encoder; HOLD-C keeps its per-frame encoder)")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
     p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads per process (default: cores / jobs)")
