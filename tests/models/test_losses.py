@@ -207,17 +207,19 @@ def test_relational_pairing_sees_only_the_frame_goal_difference(name):
 
 
 def test_unknown_pairing_is_refused():
-    with pytest.raises(ValueError, match="pairing must be one of concat, relational, early"):
+    with pytest.raises(ValueError, match="pairing must be one of concat, relational, early, early_concat"):
         tiny_cfg(pairing="film")
     with pytest.raises(ValueError, match="--pairing early needs --encoder conv"):
         ModelConfig(encoder=EncoderConfig(kind="efficientnet_lite0"), pairing="early")
 
 
+@pytest.mark.parametrize("pairing", ["early", "early_concat"])
 @pytest.mark.parametrize("name", ["ranking", "hold_r", "discriminator"])
-def test_early_pairing_encodes_each_frame_with_its_goal(name):
+def test_early_pairing_encodes_each_frame_with_its_goal(name, pairing):
     torch.manual_seed(0)
-    model = build_model(name, tiny_cfg(pairing="early"))
+    model = build_model(name, tiny_cfg(pairing=pairing))
     assert model.early and model.encoder.convs[0].in_channels == 6
+    assert (model.frame_encoder is not None) == (pairing == "early_concat")
     loss, _ = model(tiny_batch())
     loss.backward()
     assert torch.isfinite(loss) and model.encoder.convs[0].weight.grad.abs().sum() > 0

@@ -36,13 +36,13 @@ class ModelConfig:
     embed_dim: int = 32  # HOLD-C embedding size
     anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
     pairing: str = "concat"  # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
-    # | early (the frame and its goal stacked as one 6-channel image into the conv encoder)
+    # | early (the frame and its goal stacked as one 6-channel image into the conv encoder) | early_concat (both)
 
     def __post_init__(self) -> None:
         if self.pairing not in PAIRINGS:
             raise ValueError(f"pairing must be one of {', '.join(PAIRINGS)}, got {self.pairing!r}")
-        if self.pairing == "early" and self.encoder.kind != "conv":
-            raise ValueError(f"--pairing early needs --encoder conv (a pretrained {self.encoder.kind} trunk takes 3-channel frames)")
+        if self.pairing.startswith("early") and self.encoder.kind != "conv":
+            raise ValueError(f"--pairing {self.pairing} needs --encoder conv (a pretrained {self.encoder.kind} trunk takes 3-channel frames)")
 
     def to_dict(self) -> dict:
         d = asdict(replace(self, encoder=replace(self.encoder, weights=None)))
@@ -72,8 +72,10 @@ class RewardModel(nn.Module):
         self.pre = Preprocess(cfg.encoder)
         # Early fusion: "features" are the frame's pixels, and the encoder sees a frame and its goal together
         # (``pair``); only the goal-conditioned heads do it, HOLD-C keeps a per-frame encoder.
-        self.early = cfg.pairing == "early" and self.pairs_goal and cfg.goal_conditioned
+        self.early = cfg.pairing.startswith("early") and self.pairs_goal and cfg.goal_conditioned
         self.encoder = build_encoder(cfg.encoder, in_channels=6 if self.early else 3)
+        # early_concat: a second, per-frame encoder whose features are paired by concatenation beside the pair's
+        self.frame_encoder = build_encoder(cfg.encoder) if self.early and cfg.pairing == "early_concat" else None
         self.feature_cache = None  # a FeatureCache of the frozen trunk's features (attach_feature_cache)
         self.train_bf16 = False  # training only: the image encoder under bfloat16 autocast (`train --precision`)
 
@@ -81,7 +83,12 @@ class RewardModel(nn.Module):
         """(N, H, W, 3) uint8 -> (N, F) features. A frozen pretrained trunk is never augmented (its features
         are per frame, cacheable); only its head trains."""
         if self.early:  # pixels in [0, 1], flat; normalised, augmented and encoded with their goal in ``pair``
-            return self.pre.resize(frames).flatten(1)
+            pix = self.pre.resize(frames).flatten(1)
+            if self.frame_encoder is None:
+                return pix
+            x = self.pre(frames, augment)
+            with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
+                return torch.cat([pix, self.frame_encoder(x).float()], dim=1)  # early_concat: pixels, then f(s)
         if self.encoder.frozen:
             feats = self.feature_cache.get(frames, self.trunk_features) if self.feature_cache is not None else None
             return self.encoder.head(feats if feats is not None else self.trunk_features(frames))
@@ -110,14 +117,20 @@ class RewardModel(nn.Module):
         new camera since both images share it) and learn which differences are progress. Training augments
         the two halves with the same crop, shift and colour draws, so they stay pixel-aligned as in RL (the
         policy's frames and goal come from one fixed camera). Each (frame, goal) pair costs an encoder pass.
+        ``early_concat`` feeds the head both: the pair's encoding and ``concat``'s per-frame features from a second
+        encoder, for goals that are not pixel-aligned with the frame (another camera, another episode's view).
         """
         if not self.early:
             return pair_features(fs, fg, self.cfg.pairing)
         s, lead = self.cfg.encoder.resolution, fs.shape[:-1]
-        x = torch.cat([fs.reshape(-1, 3, s, s), fg.reshape(-1, 3, s, s)], dim=1)
+        n = 3 * s * s
+        x = torch.cat([fs[..., :n].reshape(-1, 3, s, s), fg[..., :n].reshape(-1, 3, s, s)], dim=1)
         x = self.pre.normalise(x, augment=self.training)
         with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
-            return self.encoder(x).float().view(*lead, -1)
+            out = self.encoder(x).float().view(*lead, -1)
+        if self.frame_encoder is None:
+            return out
+        return torch.cat([out, pair_features(fs[..., n:], fg[..., n:], "concat")], dim=-1)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         raise NotImplementedError
@@ -134,12 +147,12 @@ class RewardModel(nn.Module):
         return self.reward_from_features(fs, fg)
 
 
-PAIRINGS = ("concat", "relational", "early")
+PAIRINGS = ("concat", "relational", "early", "early_concat")
 
 
 def pair_dim(cfg: ModelConfig) -> int:
     """Input size of a goal-conditioned head."""
-    return {"concat": 3, "relational": 2, "early": 1}[cfg.pairing] * cfg.encoder.feature_dim
+    return {"concat": 3, "relational": 2, "early": 1, "early_concat": 4}[cfg.pairing] * cfg.encoder.feature_dim
 
 
 def pair_features(fs: torch.Tensor, fg: torch.Tensor, pairing: str = "concat") -> torch.Tensor:
