@@ -90,13 +90,21 @@ class FrozenReward:
     @torch.no_grad()
     def reward_matrix(self, frames, goals) -> np.ndarray:
         """Rewards of every frame against every goal: (T, H, W, 3) x (G, H, W, 3) -> (G, T). Each frame and
-        each goal is encoded once (the eval stage scores a clip against 1 + 2K goals)."""
+        each goal is encoded once (the eval stage scores a clip against 1 + 2K goals); an early-fused model encodes
+        each (frame, goal) pair, a goal at a time."""
         frames, goals = _as_tensor(frames, self.device), _as_tensor(goals, self.device)
         t, g = frames.shape[0], goals.shape[0]
         fs = torch.cat([self.model.encode(frames[i : i + self.batch_size]) for i in range(0, t, self.batch_size)])
         if not self.needs_goal:
             return self.model.reward_from_features(fs, None).float().cpu().numpy()[None].repeat(g, 0)
         fg = self.model.encode(goals)
+        if getattr(self.model, "early", False):  # every (frame, goal) pair is an encoder pass: per goal, in batches
+            b, rows = self.batch_size, []
+            for j in range(g):
+                parts = [self.model.reward_from_features(fs[i : i + b], fg[j : j + 1].expand(len(fs[i : i + b]), -1))
+                         for i in range(0, t, b)]  # fmt: skip
+                rows.append(torch.cat(parts))
+            return torch.stack(rows).float().cpu().numpy()
         r = self.model.reward_from_features(fs.repeat(g, 1), fg.repeat_interleave(t, 0))
         return r.view(g, t).float().cpu().numpy()
 
