@@ -83,18 +83,21 @@ class RewardModel(nn.Module):
         """(N, H, W, 3) uint8 -> (N, F) features. A frozen pretrained trunk is never augmented (its features
         are per frame, cacheable); only its head trains."""
         if self.early:  # pixels in [0, 1], flat; normalised, augmented and encoded with their goal in ``pair``
-            pix = self.pre.resize(frames).flatten(1)
+            img = self.pre.resize(frames)
             if self.frame_encoder is None:
-                return pix
-            x = self.pre(frames, augment)
-            with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
-                return torch.cat([pix, self.frame_encoder(x).float()], dim=1)  # early_concat: pixels, then f(s)
+                return img.flatten(1)
+            f = self._conv(self.frame_encoder, self.pre.normalise(img, augment))
+            return torch.cat([img.flatten(1), f], dim=1)  # early_concat: pixels, then f(s)
         if self.encoder.frozen:
             feats = self.feature_cache.get(frames, self.trunk_features) if self.feature_cache is not None else None
             return self.encoder.head(feats if feats is not None else self.trunk_features(frames))
-        x = self.pre(frames, augment)
+        return self._conv(self.encoder, self.pre(frames, augment))
+
+    def _conv(self, encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
+        """A trained encoder's forward, under bfloat16 autocast while training with ``train_bf16``; heads and
+        losses stay fp32."""
         with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
-            return self.encoder(x).float()  # heads and losses in fp32
+            return encoder(x).float()
 
     @torch.no_grad()
     def trunk_features(self, frames: torch.Tensor) -> torch.Tensor:
@@ -125,9 +128,7 @@ class RewardModel(nn.Module):
         s, lead = self.cfg.encoder.resolution, fs.shape[:-1]
         n = 3 * s * s
         x = torch.cat([fs[..., :n].reshape(-1, 3, s, s), fg[..., :n].reshape(-1, 3, s, s)], dim=1)
-        x = self.pre.normalise(x, augment=self.training)
-        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
-            out = self.encoder(x).float().view(*lead, -1)
+        out = self._conv(self.encoder, self.pre.normalise(x, augment=self.training)).view(*lead, -1)
         if self.frame_encoder is None:
             return out
         return torch.cat([out, pair_features(fs[..., n:], fg[..., n:], "concat")], dim=-1)

@@ -98,7 +98,7 @@ class FrozenReward:
         if not self.needs_goal:
             return self.model.reward_from_features(fs, None).float().cpu().numpy()[None].repeat(g, 0)
         fg = self.model.encode(goals)
-        if getattr(self.model, "early", False):  # every (frame, goal) pair is an encoder pass: per goal, in batches
+        if self.model.early:  # every (frame, goal) pair is an encoder pass: per goal, in batches
             b, rows = self.batch_size, []
             for j in range(g):
                 parts = [self.model.reward_from_features(fs[i : i + b], fg[j : j + 1].expand(len(fs[i : i + b]), -1))
