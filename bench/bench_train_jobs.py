@@ -2,7 +2,7 @@
 (``--settings``, default ``base,seq,jobs``):
 
 - ``base``: the code of ``--base`` (a commit; checked out into a temporary git worktree), models one after another
-  with all cores' threads (what `make train` did before);
+  with all cores' threads (what `make train` did before); ``base_bf16`` the same in ``--precision bf16``;
 - ``seq``: this checkout, models one after another, ``--precision fp32``;
 - ``jobs``: this checkout, ``--jobs N`` (N models at once, cores / N threads each);
 - ``bf16``: this checkout, models one after another, ``--precision bf16`` (the image encoder's training forward
@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 MODELS = ("ranking", "discriminator", "hold_r", "hold_c")
 
 
-SETTINGS = ("base", "seq", "jobs", "bf16")
+SETTINGS = ("base", "base_bf16", "seq", "jobs", "bf16")
 
 
 def train_cmd(code: Path, shards: Path, out: Path, steps: int, jobs: int, precision: str | None) -> list[str]:
@@ -70,16 +70,18 @@ def main() -> None:
         ap.error("--repeats and --steps must be positive and --jobs at least 2 (the setting it compares)")
     if not names or set(names) - set(SETTINGS):
         ap.error(f"--settings: choose from {','.join(SETTINGS)}, got {a.settings!r}")
-    if "base" in names and not a.base:
-        ap.error("setting base needs --base COMMIT")
+    uses_base = bool({"base", "base_bf16"} & set(names))
+    if uses_base and not a.base:
+        ap.error("settings base and base_bf16 need --base COMMIT")
     if not (a.shards / "manifest.parquet").exists():
         sys.exit(f"bench_train_jobs: no manifest.parquet in {a.shards} (run `make shards` first)")
     tmp = Path(tempfile.mkdtemp(prefix="train-jobs-"))
     base = tmp / "base"
-    if "base" in names:
+    if uses_base:
         subprocess.run(["git", "worktree", "add", "--detach", "-f", str(base), a.base], cwd=ROOT, check=True,
                        capture_output=True)  # fmt: skip
-    known = {"base": (base, 1, None), "seq": (ROOT, 1, "fp32"), "jobs": (ROOT, a.jobs, "fp32"), "bf16": (ROOT, 1, "bf16")}
+    known = {"base": (base, 1, None), "base_bf16": (base, 1, "bf16"), "seq": (ROOT, 1, "fp32"),
+             "jobs": (ROOT, a.jobs, "fp32"), "bf16": (ROOT, 1, "bf16")}
     settings = {n: known[n] for n in names}
     walls: dict[str, list[float]] = {k: [] for k in settings}
     rates: dict[str, list[dict]] = {k: [] for k in settings}
@@ -98,7 +100,7 @@ def main() -> None:
                 print(f"round {r} {name}: {walls[name][-1]} s {rates[name][-1]}", flush=True)
                 shutil.rmtree(out)
     finally:
-        if "base" in names:
+        if uses_base:
             subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT, capture_output=True)
         shutil.rmtree(tmp, ignore_errors=True)
     med = {k: statistics.median(v) for k, v in walls.items()}

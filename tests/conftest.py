@@ -7,6 +7,10 @@ import numpy as np
 import pytest
 from factories import write_frame_shards, write_video
 
+from vidreward.runtime import keep_freed_memory
+
+keep_freed_memory()  # the allocator settings the CLI runs with (vidreward/runtime.py)
+
 
 @pytest.fixture
 def ssv2_root(tmp_path: Path) -> Path:

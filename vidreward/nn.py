@@ -45,5 +45,14 @@ def random_crop_shift(
         a = torch.deg2rad((torch.rand(b, device=dev, dtype=x.dtype) * 2 - 1) * max_rotation)
         cos, sin = torch.cos(a) * zoom, torch.sin(a) * zoom
         theta[:, 0, 0], theta[:, 0, 1], theta[:, 1, 0], theta[:, 1, 1] = cos, -sin * h / w, sin * w / h, cos
-    grid = F.affine_grid(theta, list(x.shape), align_corners=False)
-    return F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    return F.grid_sample(x, affine_grid(theta, h, w), mode="bilinear", padding_mode="border", align_corners=False)
+
+
+def affine_grid(theta: torch.Tensor, h: int, w: int) -> torch.Tensor:
+    """``F.affine_grid(theta, (B, C, h, w), align_corners=False)`` by broadcasting: the same sampling grid within
+    float rounding (tests/models/test_encoder.py), about 4x faster on a CPU, where the library's version costs more
+    than the ``grid_sample`` that reads it (docs/BENCHMARKS.md, "Augmentation speed")."""
+    xs = ((2 * torch.arange(w, device=theta.device, dtype=theta.dtype) + 1) / w - 1)[None, None, :]
+    ys = ((2 * torch.arange(h, device=theta.device, dtype=theta.dtype) + 1) / h - 1)[None, :, None]
+    t = theta[:, :, :, None, None]  # (B, 2, 3, 1, 1)
+    return torch.stack([t[:, i, 0] * xs + t[:, i, 1] * ys + t[:, i, 2] for i in (0, 1)], dim=-1)

@@ -118,3 +118,32 @@ def test_bf16_training_forward_is_close_to_fp32_and_eval_stays_exact():
     model.eval()  # validation and serving: fp32 whatever training used
     with torch.no_grad():
         assert torch.equal(model.encode(frames), ref)
+
+
+def test_affine_grid_matches_torch_for_any_affine_map_and_shape():
+    import torch.nn.functional as F
+
+    from vidreward.nn import affine_grid
+
+    torch.manual_seed(0)
+    theta = torch.randn(16, 2, 3)
+    for h, w in ((64, 64), (33, 49), (1, 7)):
+        ours, ref = affine_grid(theta, h, w), F.affine_grid(theta, [16, 3, h, w], align_corners=False)
+        assert ours.shape == ref.shape == (16, h, w, 2)
+        assert torch.allclose(ours, ref, atol=1e-5)
+
+
+def test_colour_jitter_is_saturation_then_contrast_then_gain():
+    from vidreward.models.encoder import _jitter
+
+    torch.manual_seed(0)
+    x = torch.rand(32, 2, 3, 9, 11)  # two images stacked per sample share the draws
+    sat, con = 1 + 0.4 * (torch.rand(32, 1, 1, 1, 1) - 0.5), 1 + 0.4 * (torch.rand(32, 1, 1, 1, 1) - 0.5)
+    gain = (1 + 0.4 * (torch.rand(32, 1, 1, 1, 1) - 0.5)) * (1 + 0.2 * (torch.rand(32, 1, 3, 1, 1) - 0.5))
+    gray = x.mean(dim=2, keepdim=True)
+    y = gray + (x - gray) * sat  # saturation about the grey image
+    mean = y.mean(dim=(2, 3, 4), keepdim=True)
+    ref = (((y - mean) * con + mean) * gain).clamp(0, 1)  # contrast about the image mean, then brightness and gains
+    out = _jitter(x, sat, con, gain)
+    assert torch.allclose(out, ref, atol=1e-6) and out.min() >= 0 and out.max() <= 1
+    assert not torch.allclose(out, x.clamp(0, 1), atol=1e-2)  # it does change the colours

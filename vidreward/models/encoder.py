@@ -118,13 +118,20 @@ class Preprocess(nn.Module):
         if j > 0:
             x = x.view(b, c // 3, 3, h, w)
             u = lambda *shape: (torch.rand(b, 1, *shape, device=dev) * 2 - 1) * j
-            gray = x.mean(dim=2, keepdim=True)
-            x = gray + (x - gray) * (1 + u(1, 1, 1))  # saturation
-            mean = x.mean(dim=(2, 3, 4), keepdim=True)
-            x = (x - mean) * (1 + u(1, 1, 1)) + mean  # contrast
-            x = x * (1 + u(1, 1, 1)) * (1 + 0.5 * u(3, 1, 1))  # brightness, per-channel gain (white balance)
-            x = x.clamp(0, 1).view(b, c, h, w)
+            sat, con = 1 + u(1, 1, 1), 1 + u(1, 1, 1)
+            gain = (1 + u(1, 1, 1)) * (1 + 0.5 * u(3, 1, 1))  # brightness, per-channel gain (white balance)
+            x = _jitter(x, sat, con, gain).view(b, c, h, w)
         return x
+
+
+def _jitter(x: torch.Tensor, sat: torch.Tensor, con: torch.Tensor, gain: torch.Tensor) -> torch.Tensor:
+    """``clamp(gain * contrast(saturation(x)), 0, 1)`` for ``(B, k, 3, H, W)`` images in three passes: saturation
+    ``g + (x - g) * sat`` about the grey image ``g``, then contrast ``(y - m) * con + m`` about the image mean ``m``
+    (the saturated image's mean is ``x``'s), then ``* gain``, are one affine map ``a * x + b * g + d``."""
+    gray = x.mean(dim=2, keepdim=True)
+    mean = gray.mean(dim=(3, 4), keepdim=True)
+    out = torch.addcmul(gain * (1 - con) * mean, x, gain * con * sat)
+    return out.addcmul_(gray, gain * con * (1 - sat)).clamp_(0, 1)
 
 
 class ConvEncoder(nn.Module):

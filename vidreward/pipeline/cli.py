@@ -13,6 +13,8 @@ import os
 import sys
 from pathlib import Path
 
+from vidreward.runtime import keep_freed_memory
+
 SUBCOMMANDS: dict = {}
 
 
@@ -169,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+    keep_freed_memory()  # freed tensors reused, not page-faulted in again (vidreward/runtime.py)
     if not sys.stderr.isatty():  # logs and CI: a progress line every 5 s, not every 0.1 s
         os.environ.setdefault("TQDM_MININTERVAL", "5")
     argv = sys.argv[1:] if argv is None else argv
