@@ -50,8 +50,8 @@ def random_crop_shift(
 
 def affine_grid(theta: torch.Tensor, h: int, w: int) -> torch.Tensor:
     """``F.affine_grid(theta, (B, C, h, w), align_corners=False)`` by broadcasting: the same sampling grid within
-    float rounding (tests/models/test_encoder.py), about 4x faster on a CPU, where the library's version costs more
-    than the ``grid_sample`` that reads it (docs/BENCHMARKS.md, "Augmentation speed")."""
+    float rounding (tests/models/test_encoder.py); on a CPU the library's version costs more than the
+    ``grid_sample`` that reads it (docs/BENCHMARKS.md, "Augmentation and allocator settings")."""
     xs = ((2 * torch.arange(w, device=theta.device, dtype=theta.dtype) + 1) / w - 1)[None, None, :]
     ys = ((2 * torch.arange(h, device=theta.device, dtype=theta.dtype) + 1) / h - 1)[None, :, None]
     t = theta[:, :, :, None, None]  # (B, 2, 3, 1, 1)

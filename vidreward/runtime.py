@@ -3,10 +3,10 @@
 glibc's ``malloc`` serves every block above its mmap threshold (128 KiB to start, adapting up to 32 MiB) with a
 fresh ``mmap`` and returns it with ``munmap`` on free, and trims the heap top above 128 KiB back to the kernel. A
 PyTorch CPU step allocates and frees tensors of a few MiB dozens of times (a 128-frame 64x64 batch is 6 MiB), so
-each one is page-faulted in again: in this project's VMs a chain of two elementwise ops on such a batch took 4.4 ms
-against 0.18 ms with the settings below (docs/BENCHMARKS.md, "Allocator settings"). Keeping freed memory in the
-heap (as jemalloc and tcmalloc do, which PyTorch's CPU performance guide preloads) removes that cost; peak memory
-is unchanged, freed memory is reused rather than returned.
+each one is page-faulted in again: a 300-step training run spent 8.2 s of its 25.7 s in the kernel with glibc's
+defaults, 1.9 s of 20.5 s with the settings below (docs/BENCHMARKS.md, "Augmentation and allocator settings").
+Keeping freed memory in the heap (as jemalloc and tcmalloc do, which PyTorch's CPU performance guide preloads)
+removes that cost; peak memory is unchanged, freed memory is reused rather than returned.
 """
 
 from __future__ import annotations
