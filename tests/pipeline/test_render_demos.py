@@ -345,3 +345,22 @@ def test_an_episode_the_expert_cannot_finish_is_a_reject_record_not_a_crash(tmp_
     assert run_render(other) == []
     rejects = json.loads((tmp_path / "rejects.json").read_text())
     assert [(r["task"], r["episode"]) for r in rejects] == [("drawer-close-v3", 0), ("reach-v3", 0), ("reach-v3", 1)]
+
+
+def test_frames_rendered_from_snapshots_equal_frames_rendered_while_simulating(tmp_path):
+    """render-demos simulates each attempt once and renders the successful one from snapshots of the simulation;
+    every view (a jittered named camera, a random view, a hand-carried view, randomised appearance) gets exactly
+    the frames rendering during the simulation gives (and they move: a snapshot is a copy, not a live view)."""
+    from vidreward.pipeline.render_demos import rollout
+
+    cfg = RenderConfig(output=tmp_path, tasks=["drawer-close-v3"], cameras=["corner"], views=1, hand_views=1,
+                       appearance=True, camera_jitter=10, poses_per_camera=2, fps=10, speed_range=(0.5, 0.5),
+                       size=32)  # fmt: skip
+    replay = rollout("drawer-close-v3", 0, 11, 0, cfg, render=True)
+    live = rollout("drawer-close-v3", 0, 11, 0, cfg, render=True, live=True)
+    assert replay is not None and live is not None and replay["views"].keys() == live["views"].keys() == {"corner", "v0", "h0"}
+    for v in live["views"]:
+        a, b = np.stack(replay["frames"][v]), np.stack(live["frames"][v])
+        assert len(a) >= 5 and a.shape == b.shape and (a == b).all(), v
+        assert np.abs(a[-1].astype(int) - a[0].astype(int)).mean() > 1  # the frames do move
+    assert replay["states"] and np.allclose(replay["states"][-1], live["states"][-1])

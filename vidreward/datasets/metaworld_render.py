@@ -188,6 +188,18 @@ class Appearance:
         return Appearance(tints, float(rng.uniform(*r["light_scale"])), float(rng.uniform(*r["light_yaw"])))
 
 
+# What ``mjv_updateScene`` reads from MjData to draw a frame (the poses MuJoCo's kinematics derive: bodies, geoms,
+# sites, cameras, lights, joint axes, tendon paths, flex vertices), plus the state they came from. Note that after
+# ``mj_step`` these poses are those of the state *before* the last substep, so re-deriving them from the state
+# (``mj_forward``) would draw a slightly different frame: they are copied, not recomputed.
+SNAPSHOT_FIELDS = (
+    "qpos", "qvel", "act", "ctrl", "mocap_pos", "mocap_quat",
+    "xpos", "xquat", "xmat", "xipos", "ximat", "xanchor", "xaxis", "subtree_com",
+    "geom_xpos", "geom_xmat", "site_xpos", "site_xmat", "cam_xpos", "cam_xmat", "light_xpos", "light_xdir",
+    "ten_wrapadr", "ten_wrapnum", "ten_length", "wrap_obj", "wrap_xpos", "flexvert_xpos",
+)  # fmt: skip
+
+
 class FrameRenderer:
     """Offscreen MuJoCo renderer of one Meta-World env, shadows and reflections off (about 4x faster on
     the CPU; irrelevant for reward learning).
@@ -201,13 +213,32 @@ class FrameRenderer:
         self._mj = mujoco
         self.env = env.unwrapped
         self.model = self.env.model
-        self.renderer = mujoco.Renderer(self.model, height, width)
-        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self.size = (height, width)
+        self._gl = None  # the offscreen GL context, made at the first render (simulating alone needs none)
         self._saved: dict[int, tuple] = {}
         self._free = mujoco.MjvCamera()
         self._free.type = mujoco.mjtCamera.mjCAMERA_FREE
         self._look0 = (self.model.mat_rgba.copy(), self.model.light_diffuse.copy(), self.model.light_dir.copy())
+
+    @property
+    def renderer(self):
+        if self._gl is None:
+            mj = self._mj
+            self._gl = mj.Renderer(self.model, *self.size)
+            self._gl.scene.flags[mj.mjtRndFlag.mjRND_SHADOW] = 0
+            self._gl.scene.flags[mj.mjtRndFlag.mjRND_REFLECTION] = 0
+        return self._gl
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """A copy of what a render reads from the simulation now (``SNAPSHOT_FIELDS`` of MjData): ``restore`` it
+        later and ``render`` gives exactly the image it gives now, without simulating again."""
+        d = self.env.data
+        return {k: getattr(d, k).copy() for k in SNAPSHOT_FIELDS}
+
+    def restore(self, snap: dict[str, np.ndarray]) -> None:
+        d = self.env.data
+        for k, v in snap.items():
+            getattr(d, k)[...] = v
 
     def camera_id(self, camera: str) -> int:
         cid = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_CAMERA, camera)
@@ -281,7 +312,9 @@ class FrameRenderer:
         return self.renderer.render().copy()
 
     def close(self) -> None:
+        if self._gl is None:
+            return
         try:
-            self.renderer.close()
+            self._gl.close()
         except Exception:  # noqa: BLE001  (EGL teardown at interpreter exit can fail harmlessly)
             pass

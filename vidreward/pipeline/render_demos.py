@@ -301,9 +301,12 @@ def offset_hand_start(env, offset: float, rng: np.random.Generator, anywhere: bo
         u.hand_init_pos = np.clip(start + shrink * (target - start), u.mocap_low, u.mocap_high)
 
 
-def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig, render: bool) -> dict | None:
+def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig, render: bool,
+            live: bool = False) -> dict | None:  # fmt: skip
     """One attempt at an episode: the expert (at this attempt's speed) from the seeded initial state. With
-    ``render``, every view is rendered at every ``80 / fps``-th control step. None when the expert fails."""
+    ``render``, every view is rendered at every ``80 / fps``-th control step: from a snapshot of the simulation
+    taken there, once the attempt has succeeded (a failed attempt renders nothing), or with ``live`` while it
+    runs; both give the same frames. None when the expert fails."""
     rng = np.random.default_rng([seed, 17])
     # Some scripted experts fail when slowed down (push, door-open): each retry moves the speed a quarter
     # of the way to full speed and hesitates less, so the last attempt is the expert as written.
@@ -323,15 +326,25 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
                 renderer.set_jitter(cam, camera_pose(cfg, cam, episode, seed, task)[1])
             renderer.set_appearance(episode_appearance(cfg, episode, seed, task)[1])
         obs, _ = env.reset(seed=seed)
-        frames = {v: [renderer.render(cam)] if renderer else [] for v, (_, cam) in views.items()}
+        frames: dict[str, list[np.ndarray]] = {v: [] for v in views}
+        snaps = []
+
+        def grab() -> None:  # one simulation, every view at the same step
+            if live:
+                for v, (_, cam) in views.items():
+                    frames[v].append(renderer.render(cam))
+            else:
+                snaps.append(renderer.snapshot())
+
+        if renderer is not None:
+            grab()
         states, actions, rewards, successes = [obs.copy()], [], [], []
         success_at = None
         for t in range(max_steps + cfg.tail_steps):
             action = demonstrator.act(obs)
             obs, reward, terminated, truncated, info = env.step(action)
-            if renderer is not None and (t + 1) % every == 0:  # one simulation, every view at the same step
-                for v, (_, cam) in views.items():
-                    frames[v].append(renderer.render(cam))
+            if renderer is not None and (t + 1) % every == 0:
+                grab()
             states.append(obs.copy())
             actions.append(action.astype(np.float32))
             rewards.append(float(reward))
@@ -342,28 +355,30 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
                 break
             if truncated and success_at is None:
                 break
+        if success_at is None:
+            return None
+        for snap in snaps:
+            renderer.restore(snap)
+            for v, (_, cam) in views.items():
+                frames[v].append(renderer.render(cam))
     finally:
         if renderer is not None:
             renderer.close()
         env.close()
-    if success_at is None:
-        return None
     return {"success_at": success_at, "speed": speed, "states": states, "actions": actions, "rewards": rewards,
             "successes": successes, "frames": frames, "views": views}  # fmt: skip
 
 
 def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
-    """Worker task: run the expert for one (task, episode), write one webm per view. Attempts are first
-    simulated without rendering (physics is cheap, rendering a failed slow attempt is not), then the successful
-    one is simulated again, deterministically, with every view rendered."""
+    """Worker task: run the expert for one (task, episode), write one webm per view. Each attempt is simulated
+    once, keeping a snapshot of the simulation at every frame; only the successful one is rendered (rendering a
+    failed slow attempt would be wasted), from its snapshots."""
     task, episode = job
     record_path = cfg.output / ".episodes" / f"{task}-e{episode:04d}.json"
     if record_path.exists():
         return json.loads(record_path.read_text())
     for attempt in range(5):
         seed = episode_seed(cfg.seed, task, episode, attempt)
-        if rollout(task, episode, seed, attempt, cfg, render=False) is None:
-            continue
         run = rollout(task, episode, seed, attempt, cfg, render=True)
         if run is not None:
             break
