@@ -107,10 +107,12 @@ def main() -> None:
     ref = names[0]
     result = {"command": " ".join(sys.argv), "base": a.base, "steps": a.steps, "jobs": a.jobs, "cores": os.cpu_count(),
               "wall_s": walls, "median_wall_s": med, "steps_per_s": rates, "speedup_against": ref,
-              f"speedup_vs_{ref}": {k: round(med[ref] / v, 2) for k, v in med.items()}}  # fmt: skip
+              f"speedup_vs_{ref}": {k: round(med[ref] / v, 2) for k, v in med.items()},
+              # round by round (the settings of a round ran back to back): the figure to quote when the machine drifts
+              f"round_speedups_vs_{ref}": {k: [round(r / w, 2) for r, w in zip(walls[ref], v)] for k, v in walls.items()}}  # fmt: skip
     a.output.parent.mkdir(parents=True, exist_ok=True)
     a.output.write_text(json.dumps(result, indent=1))
-    print(json.dumps(result[f"speedup_vs_{ref}"]))
+    print(json.dumps({"median_walls": result[f"speedup_vs_{ref}"], "rounds": result[f"round_speedups_vs_{ref}"]}))
 
 
 if __name__ == "__main__":
