@@ -95,6 +95,30 @@ def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, ca
     assert "--model-steps ranking: not trained in this run (--models hold_r); ignored" in caplog.text
 
 
+def test_model_pairing_gives_one_model_its_own_pairing(shards, tmp_path, capsys):
+    """--model-pairing hold_r=early_concat: HOLD-R trains early-fused, the others with --pairing, each as a run of
+    that pairing alone would train it, and the saved configs (what eval and RL load) say so."""
+    from vidreward.pipeline.cli import main
+
+    root, _ = shards
+    base = dict(shards=root, steps=4, val_every=2, **TINY)
+    run_train(TrainConfig(output=tmp_path / "mixed", models=["ranking", "hold_r"], model_pairing={"hold_r": "early_concat"},
+                          **base))  # fmt: skip
+    run_train(TrainConfig(output=tmp_path / "alone", models=["hold_r"], pairing="early_concat", **base))
+    saved = lambda run, m: yaml.safe_load((tmp_path / run / m / "config.yaml").read_text())["model_config"]["pairing"]
+    assert saved("mixed", "hold_r") == "early_concat" and saved("mixed", "ranking") == "concat"
+    assert load_reward(tmp_path / "mixed" / "hold_r").model.early and not load_reward(tmp_path / "mixed" / "ranking").model.early
+    mixed, alone = rows(tmp_path / "mixed" / "hold_r" / "metrics.csv"), rows(tmp_path / "alone" / "hold_r" / "metrics.csv")
+    assert [float(r["train/loss"]) for r in mixed] == pytest.approx([float(r["train/loss"]) for r in alone], rel=1e-5)
+    with pytest.raises(ValueError, match="--model-pairing names hold;"):
+        TrainConfig(shards=root, output=tmp_path / "x", model_pairing={"hold": "early"})
+    with pytest.raises(ValueError, match="--model-pairing: unknown pairing late;"):
+        TrainConfig(shards=root, output=tmp_path / "x", model_pairing={"hold_r": "late"})
+    with pytest.raises(SystemExit):
+        main(["train", "--shards", str(root), "--output", str(tmp_path / "y"), "--model-pairing", "hold_r:early"])
+    assert "expected MODEL=PAIRING, got 'hold_r:early'" in capsys.readouterr().err
+
+
 def test_jobs_train_models_in_parallel_processes_exactly_as_one_after_another(shards, tmp_path):
     root, _ = shards
     base = dict(shards=root, models=["ranking", "discriminator", "hold_r"], steps=4, model_steps={"hold_r": 6},

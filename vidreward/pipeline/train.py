@@ -34,6 +34,7 @@ from vidreward.datasets.sampler import ClipCache, ClipGroupSampler
 from vidreward.datasets.shards import FrameShards, clip_classes, clip_sources, clip_views, same_view_first
 from vidreward.eval.metrics import mean_voc, paired_cf_auroc
 from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelConfig, build_model
+from vidreward.models.base import PAIRINGS
 from vidreward.models.encoder import EncoderConfig, is_frozen
 from vidreward.models.feature_cache import attach_feature_cache
 
@@ -84,6 +85,7 @@ class TrainConfig:
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
     pairing: str = "concat"  # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
+    model_pairing: dict[str, str] = field(default_factory=dict)  # per-model pairing, e.g. {"hold_r": "early_concat"}
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
     val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split
@@ -108,6 +110,12 @@ class TrainConfig:
             raise ValueError(f"--model-steps names {', '.join(odd)}; choose from {', '.join(known)}")
         if any(n < 1 for n in self.model_steps.values()):
             raise ValueError(f"--model-steps must be positive, got {self.model_steps}")
+        odd = [m for m in self.model_pairing if m not in known]
+        if odd:
+            raise ValueError(f"--model-pairing names {', '.join(odd)}; choose from {', '.join(known)}")
+        bad = sorted({p for p in self.model_pairing.values() if p not in PAIRINGS})
+        if bad:
+            raise ValueError(f"--model-pairing: unknown pairing {', '.join(bad)}; choose from {', '.join(PAIRINGS)}")
         if self.resume and self.force:
             raise ValueError("--resume and --force exclude each other")
         if self.device.startswith("cuda") and not torch.cuda.is_available():
@@ -126,11 +134,12 @@ class TrainConfig:
     def steps_for(self, model: str) -> int:
         return self.model_steps.get(model, self.steps)
 
-    def model_config(self) -> ModelConfig:
+    def model_config(self, model: str | None = None) -> ModelConfig:
+        """The model config ``model`` trains with (its ``--model-pairing`` override, else ``--pairing``)."""
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
                             augment=self.augment, finetune=self.finetune, rotate=self.rotate)  # fmt: skip
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
-        return ModelConfig(encoder=enc, pairing=self.pairing)
+        return ModelConfig(encoder=enc, pairing=self.model_pairing.get(model, self.pairing))
 
 
 FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
@@ -294,7 +303,7 @@ def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: lis
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
-    mcfg = cfg.model_config()
+    mcfg = cfg.model_config(name)
     model = build_model(name, mcfg).to(device)
     model.train_bf16 = cfg.precision == "bf16"
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -426,9 +435,10 @@ def run_train(cfg: TrainConfig) -> list[dict]:
         log.warning("--jobs %d: ignored under torchrun (the %d ranks train each model together)", cfg.jobs, world)
     threads = cfg.threads or max(1, (os.cpu_count() or 1) // world // jobs)
     torch.set_num_threads(threads)
-    idle = [m for m in cfg.model_steps if m not in cfg.models]
-    if idle and rank == 0:
-        log.warning("--model-steps %s: not trained in this run (--models %s); ignored", ",".join(idle), ",".join(cfg.models))
+    for flag, per_model in (("--model-steps", cfg.model_steps), ("--model-pairing", cfg.model_pairing)):
+        idle = [m for m in per_model if m not in cfg.models]
+        if idle and rank == 0:
+            log.warning("%s %s: not trained in this run (--models %s); ignored", flag, ",".join(idle), ",".join(cfg.models))
     shards = FrameShards(cfg.shards)
     train_ids, val_ids = split_clips(shards, cfg.holdout_labels, cfg.val_fraction, cfg.seed)
     if len(train_ids) < 2:

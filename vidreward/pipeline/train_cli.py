@@ -20,6 +20,17 @@ def _model_steps(text: str) -> dict[str, int]:
     return out
 
 
+def _model_pairing(text: str) -> dict[str, str]:
+    """``hold_r=early_concat,ranking=early`` -> {"hold_r": "early_concat", "ranking": "early"}."""
+    out = {}
+    for item in _csv(text):
+        name, sep, pairing = item.partition("=")
+        if not sep or not pairing.strip():
+            raise argparse.ArgumentTypeError(f"expected MODEL=PAIRING, got {item!r}")
+        out[name.strip()] = pairing.strip()
+    return out
+
+
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
 def _train(p):
     from vidreward.models.base import PAIRINGS
@@ -56,6 +67,8 @@ def _train(p):
                    help="how goal-conditioned heads see a frame and its goal: concat [f(s), f(g), f(s)f(g)] (default) or "
                         "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone) or early (frame and goal stacked as "
                         "one 6-channel image into the conv encoder; HOLD-C keeps its per-frame encoder)")  # fmt: skip
+    p.add_argument("--model-pairing", type=_model_pairing, default={}, metavar="MODEL=PAIRING,...",
+                   help=f"per-model overrides of --pairing ({'|'.join(PAIRINGS)}), e.g. hold_r=early_concat")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
     p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads per process (default: cores / jobs)")
@@ -84,7 +97,8 @@ def _train(p):
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
-            augment=not a.no_augment, rotate=a.rotate, cross_view_prob=a.cross_view_prob, pairing=a.pairing, alpha=a.alpha,
+            augment=not a.no_augment, rotate=a.rotate, cross_view_prob=a.cross_view_prob, pairing=a.pairing,
+            model_pairing=a.model_pairing, alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
             force=a.force, threads=a.threads, jobs=a.jobs, precision=a.precision,
         )  # fmt: skip
