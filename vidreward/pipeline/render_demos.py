@@ -329,10 +329,13 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
         frames: dict[str, list[np.ndarray]] = {v: [] for v in views}
         snaps = []
 
-        def grab() -> None:  # one simulation, every view at the same step
+        def draw() -> None:  # one simulation, every view at the same step
+            for v, (_, cam) in views.items():
+                frames[v].append(renderer.render(cam))
+
+        def grab() -> None:
             if live:
-                for v, (_, cam) in views.items():
-                    frames[v].append(renderer.render(cam))
+                draw()
             else:
                 snaps.append(renderer.snapshot())
 
@@ -359,8 +362,7 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
             return None
         for snap in snaps:
             renderer.restore(snap)
-            for v, (_, cam) in views.items():
-                frames[v].append(renderer.render(cam))
+            draw()
     finally:
         if renderer is not None:
             renderer.close()

@@ -105,14 +105,12 @@ class TrainConfig:
             raise ValueError(f"unknown model(s) {', '.join(bad)}; choose from {', '.join(known)}")
         if self.steps < 1:
             raise ValueError(f"--steps must be positive, got {self.steps}")
-        odd = [m for m in self.model_steps if m not in known]
-        if odd:
-            raise ValueError(f"--model-steps names {', '.join(odd)}; choose from {', '.join(known)}")
+        for flag, per_model in (("--model-steps", self.model_steps), ("--model-pairing", self.model_pairing)):
+            odd = [m for m in per_model if m not in known]
+            if odd:
+                raise ValueError(f"{flag} names {', '.join(odd)}; choose from {', '.join(known)}")
         if any(n < 1 for n in self.model_steps.values()):
             raise ValueError(f"--model-steps must be positive, got {self.model_steps}")
-        odd = [m for m in self.model_pairing if m not in known]
-        if odd:
-            raise ValueError(f"--model-pairing names {', '.join(odd)}; choose from {', '.join(known)}")
         bad = sorted({p for p in self.model_pairing.values() if p not in PAIRINGS})
         if bad:
             raise ValueError(f"--model-pairing: unknown pairing {', '.join(bad)}; choose from {', '.join(PAIRINGS)}")
@@ -424,6 +422,8 @@ def write_rank2reward_spec(cfg: TrainConfig) -> None:
 
 
 def run_train(cfg: TrainConfig) -> list[dict]:
+    for m in cfg.models:  # every model's config is valid (e.g. its pairing fits the encoder) before any folder is made
+        cfg.model_config(m)
     rank, world, local_rank = _dist_info()
     if world > 1 and not torch.distributed.is_initialized():
         backend = "nccl" if cfg.device.startswith("cuda") else "gloo"

@@ -9,26 +9,24 @@ from pathlib import Path
 from vidreward.pipeline.cli import _csv, subcommand
 
 
-def _model_steps(text: str) -> dict[str, int]:
-    """``ranking=6000,hold_r=3000`` -> {"ranking": 6000, "hold_r": 3000}."""
-    out = {}
-    for item in _csv(text):
-        name, sep, n = item.partition("=")
-        if not sep or not n.strip().isdigit():
-            raise argparse.ArgumentTypeError(f"expected MODEL=STEPS, got {item!r}")
-        out[name.strip()] = int(n)
-    return out
+def _per_model(value: str, valid, convert):
+    """argparse ``type`` for a per-model override, ``MODEL=VALUE,...`` -> {model: convert(VALUE)}, e.g.
+    ``ranking=6000,hold_r=3000`` -> {"ranking": 6000, "hold_r": 3000}."""
+
+    def parse(text: str) -> dict:
+        out = {}
+        for item in _csv(text):
+            name, sep, v = item.partition("=")
+            if not sep or not valid(v.strip()):
+                raise argparse.ArgumentTypeError(f"expected MODEL={value}, got {item!r}")
+            out[name.strip()] = convert(v.strip())
+        return out
+
+    return parse
 
 
-def _model_pairing(text: str) -> dict[str, str]:
-    """``hold_r=early_concat,ranking=early`` -> {"hold_r": "early_concat", "ranking": "early"}."""
-    out = {}
-    for item in _csv(text):
-        name, sep, pairing = item.partition("=")
-        if not sep or not pairing.strip():
-            raise argparse.ArgumentTypeError(f"expected MODEL=PAIRING, got {item!r}")
-        out[name.strip()] = pairing.strip()
-    return out
+_model_steps = _per_model("STEPS", str.isdigit, int)
+_model_pairing = _per_model("PAIRING", bool, str)
 
 
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
