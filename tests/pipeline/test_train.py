@@ -117,7 +117,7 @@ def test_model_pairing_gives_one_model_its_own_pairing(shards, tmp_path, capsys)
     with pytest.raises(SystemExit):
         main(["train", "--shards", str(root), "--output", str(tmp_path / "y"), "--model-pairing", "hold_r:early"])
     assert "expected MODEL=PAIRING, got 'hold_r:early'" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="needs --encoder conv"):  # refused before any model folder is made
+    with pytest.raises(ValueError, match="^--model-pairing hold_r=early needs --encoder conv"):  # before any folder
         run_train(TrainConfig(output=tmp_path / "lite", models=["ranking", "hold_r"], encoder="efficientnet_lite0",
                               model_pairing={"hold_r": "early"}, **base))  # fmt: skip
     assert not (tmp_path / "lite").exists()

@@ -137,7 +137,13 @@ class TrainConfig:
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
                             augment=self.augment, finetune=self.finetune, rotate=self.rotate)  # fmt: skip
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
-        return ModelConfig(encoder=enc, pairing=self.model_pairing.get(model, self.pairing))
+        pairing = self.model_pairing.get(model, self.pairing)
+        try:
+            return ModelConfig(encoder=enc, pairing=pairing)
+        except ValueError as err:  # ModelConfig names --pairing; say which flag the pairing came from
+            if model not in self.model_pairing:
+                raise
+            raise ValueError(str(err).replace(f"--pairing {pairing}", f"--model-pairing {model}={pairing}", 1)) from None
 
 
 FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
