@@ -66,13 +66,13 @@ class SACAgent:
         return a.cpu().numpy()
 
     def update(self, batch: dict, step: int) -> dict:
-        s, a, r, disc, s2 = (batch[k] for k in ("state", "action", "reward", "discount", "next_state"))
+        s, a, r, discount, s2 = (batch[k] for k in ("state", "action", "reward", "discount", "next_state"))
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
             a2, logp2 = self._sample(s2)
             tq1, tq2 = self.critic_target(s2, a2)
             target_V = torch.min(tq1, tq2) - alpha * logp2
-            target_Q = r + disc * target_V
+            target_Q = r + discount * target_V
         q1, q2 = self.critic(s, a)
         critic_loss = F.mse_loss(q1, target_Q) + F.mse_loss(q2, target_Q)
         self.critic_opt.zero_grad(set_to_none=True)
