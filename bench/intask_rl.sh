@@ -1,0 +1,53 @@
+#!/bin/bash
+# RL on a task whose own video the reward models trained on (the papers' protocol: HOLD and Rank2Reward learn from
+# video of the task they reward). `make demo`'s training data plus 24 episodes of TASK rendered with the same flags
+# (same seed, views, appearance, demonstrator timing), reward models trained as `make train` trains them, the drift
+# check, then bench_rl.py on TASK with the same settings and expert shards as the committed cells, so the
+# `sparse` and `oracle` runs of docs/results/rl are the comparison. Resumable; long (about 15 min per RL run).
+#   nohup bash bench/intask_rl.sh > /work/intask/log.txt 2>&1 &
+# Variables: TASK (faucet-close-v3), W (work folder, /work/intask), DATA (make demo's data: data), MODELS
+# (hold_r), REWARDS (hold_r), SEEDS (0,1,2), RESULTS (rl-intask, under docs/results),
+# DRIFT_REWARDS (hold_r,pixel), EXTRA (more render-demos flags, below), NO_RL (stop after the drift check).
+set -e
+cd "$(dirname "$0")/.."
+export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
+VR=.venv/bin/vidreward
+TASK=${TASK:-faucet-close-v3}
+W=${W:-/work/intask}
+DATA=${DATA:-data}
+MODELS=${MODELS:-hold_r}
+REWARDS=${REWARDS:-hold_r}
+SEEDS=${SEEDS:-0,1,2}
+RESULTS=${RESULTS:-rl-intask}
+DRIFT_REWARDS=${DRIFT_REWARDS:-hold_r,pixel}
+EXTRA=${EXTRA:-}
+NO_RL=${NO_RL:-}
+DEMO_TASKS=reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
+mkdir -p "$W"
+# 1. make demo's training clips plus the task's own (render-demos merges into an existing folder's labels). With
+# EXTRA (render-demos flags, e.g. --start-anywhere) every task is rendered here with them instead of copied.
+FLAGS="--episodes 24 --seed 0 --cameras corner,corner3 --views 2 --hand-views 1 --appearance --camera-jitter 10 \
+  --poses-per-camera 12 --episodes-per-pose 2 --tasks-per-pose 0 --fps 10 --speed-range 0.2,0.5 --pause-prob 0.03 \
+  --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers 2 $EXTRA"
+if [ ! -f "$W/demos/done-$TASK" ]; then
+  rm -rf "$W/demos"
+  if [ -z "$EXTRA" ]; then
+    [ -f "$DATA/demos/labels/train.json" ] || { echo "intask_rl: run make shards first ($DATA/demos)" >&2; exit 1; }
+    cp -r "$DATA/demos" "$W/demos"
+    $VR render-demos --tasks "$TASK" $FLAGS --output "$W/demos"
+  else
+    $VR render-demos --tasks "$DEMO_TASKS,$TASK" $FLAGS --output "$W/demos"
+  fi
+  touch "$W/demos/done-$TASK"
+fi
+[ -f "$W/shards/manifest.parquet" ] || $VR shards --source ssv2 --input "$W/demos" --output "$W/shards" --size 64 --workers 2
+# 2. Reward models, with make train's budgets and precision.
+$VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps 3000 --model-steps ranking=6000 \
+  --precision auto --resume
+# 3. Off-expert alignment on the task (make drift-check's states), before spending RL time.
+[ -f "$W/run/drift-check/alignment.md" ] || .venv/bin/python bench/reward_alignment.py \
+  "$DATA/perturbed-drift/$TASK" "$DATA/perturbed-park/$TASK" --rewards "$DRIFT_REWARDS" --reward-run "$W/run" --output "$W/run/drift-check"
+[ -z "$NO_RL" ] || { echo "intask_rl: NO_RL set, stopping after the drift check: $W/run/drift-check/alignment.md"; exit 0; }
+# 4. RL: the committed cells' settings, goal image and D positives from the same un-jittered expert clips.
+.venv/bin/python bench/bench_rl.py rewards --tasks "$TASK" --all-tasks "$TASK" --rewards "$REWARDS" --seeds "$SEEDS" \
+  --results "$RESULTS" --reward-run "$W/run" --expert-shards "$DATA/shards,$DATA/shards-eval"
