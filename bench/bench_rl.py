@@ -90,6 +90,8 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
         cmd += ["--n-step", str(a.n_step)]
     if a.critic_layer_norm:
         cmd.append("--critic-layer-norm")
+    if a.init_temperature is not None:
+        cmd += ["--init-temperature", str(a.init_temperature)]
     if reward not in ("sparse", "oracle"):
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
     if reward in ("hold_r", "hold_c", "pixel"):
@@ -359,6 +361,8 @@ def main() -> None:
     ap.add_argument("--utd", type=float, default=0.5)
     ap.add_argument("--n-step", type=int, default=None, help="our SAC's n-step returns (default: vidreward rl's, 1)")
     ap.add_argument("--critic-layer-norm", action="store_true", help="our SAC with LayerNorm critics")
+    ap.add_argument("--init-temperature", type=float, default=None,
+                    help="our SAC's initial entropy temperature (default: vidreward rl's, 0.1)")
     ap.add_argument("--reward-run", default="runs/default")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval")
     ap.add_argument("--order", choices=["seed-major", "task-major"], default="seed-major",

@@ -7,7 +7,8 @@
 #   nohup bash bench/intask_rl.sh > /work/intask/log.txt 2>&1 &
 # Variables: TASK (faucet-close-v3), W (work folder, /work/intask), DATA (make demo's data: data), MODELS
 # (hold_r), REWARDS (hold_r), SEEDS (0,1,2), RESULTS (rl-intask, under docs/results),
-# DRIFT_REWARDS (hold_r,pixel), EXTRA (more render-demos flags, below), NO_RL (stop after the drift check).
+# DRIFT_REWARDS (hold_r,pixel), EXTRA (more render-demos flags, below), NO_RL (stop after the drift check),
+# THREADS (train --threads; 1 beside RL runs).
 set -e
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
@@ -22,6 +23,7 @@ RESULTS=${RESULTS:-rl-intask}
 DRIFT_REWARDS=${DRIFT_REWARDS:-hold_r,pixel}
 EXTRA=${EXTRA:-}
 NO_RL=${NO_RL:-}
+THREADS=${THREADS:-}
 DEMO_TASKS=reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
 mkdir -p "$W"
 # 1. make demo's training clips plus the task's own (render-demos merges into an existing folder's labels). With
@@ -43,7 +45,7 @@ fi
 [ -f "$W/shards/manifest.parquet" ] || $VR shards --source ssv2 --input "$W/demos" --output "$W/shards" --size 64 --workers 2
 # 2. Reward models, with make train's budgets and precision.
 $VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps 3000 --model-steps ranking=6000 \
-  --precision auto --resume
+  --precision auto ${THREADS:+--threads $THREADS} --resume
 # 3. Off-expert alignment on the task (make drift-check's states), before spending RL time.
 [ -f "$W/run/drift-check/alignment.md" ] || .venv/bin/python bench/reward_alignment.py \
   "$DATA/perturbed-drift/$TASK" "$DATA/perturbed-park/$TASK" --rewards "$DRIFT_REWARDS" --reward-run "$W/run" --output "$W/run/drift-check"

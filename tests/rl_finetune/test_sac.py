@@ -45,3 +45,20 @@ def test_critic_layer_norm_is_a_sac_option(tmp_path, capsys):
             "--output", str(tmp_path / "y")]  # fmt: skip
     assert main(argv) == 2
     assert "SAC option" in capsys.readouterr().err
+
+
+
+def test_init_temperature_reaches_the_agent_and_is_checked(tmp_path, capsys):
+    out = tmp_path / "t"
+    argv = ["rl", "--task", "reach-v3", "--reward", "sparse", "--steps", "40", "--num-envs", "1", "--horizon", "20",
+            "--seed-steps", "100", "--eval-every", "40", "--eval-episodes", "1", "--init-temperature", "0.01",
+            "--output", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert ckpt["agent"]["log_alpha"].exp().item() == pytest.approx(0.01)  # no update yet: the initial value
+    assert main([*argv, "--resume", "--init-temperature", "0.1"]) == 2  # what was trained under it cannot change
+    assert "init_temperature 0.01 -> 0.1" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="--init-temperature must be positive"):
+        RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "y", init_temperature=0.0)
+    with pytest.raises(ValueError, match="--init-temperature is a SAC option"):
+        RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "z", agent="drqv2", init_temperature=0.01)

@@ -67,6 +67,7 @@ class RLConfig:
     gamma: float = 0.99
     n_step: int = 1  # n-step returns (DrQ-v2 uses 3)
     critic_layer_norm: bool = False  # SAC: LayerNorm in the critics' hidden layers
+    init_temperature: float = 0.1  # SAC: the entropy temperature alpha before tuning
     frame_stack: int = 3  # DrQ-v2 only
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight
     plus_sparse: bool = False  # HOLD: add the sparse success reward
@@ -106,6 +107,10 @@ class RLConfig:
             raise ValueError("--device cuda asked for, but no CUDA device is available")
         if self.agent == "drqv2" and self.critic_layer_norm:
             raise ValueError("--critic-layer-norm is a SAC option (DrQ-v2's critics keep DrQ-v2's architecture)")
+        if not self.init_temperature > 0:
+            raise ValueError(f"--init-temperature must be positive, got {self.init_temperature}")
+        if self.agent == "drqv2" and self.init_temperature != 0.1:
+            raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
         if self.agent == "drqv2" and self.n_step == 1:
             self.n_step = 3
 
@@ -153,7 +158,7 @@ class Workspace:
             self.discriminator = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
         self.env = VecEnv(self._env_spec(), cfg.num_envs)
         if cfg.agent == "sac":
-            sac_cfg = SACConfig(critic_layer_norm=cfg.critic_layer_norm)
+            sac_cfg = SACConfig(critic_layer_norm=cfg.critic_layer_norm, init_temperature=cfg.init_temperature)
             self.agent = SACAgent(self.env.state_dim, self.env.action_dim, sac_cfg, cfg.device)
         else:
             self.agent = DrQv2Agent((3 * cfg.frame_stack, cfg.size, cfg.size), self.env.action_dim, DrQv2Config(),
