@@ -47,7 +47,6 @@ def test_critic_layer_norm_is_a_sac_option(tmp_path, capsys):
     assert "SAC option" in capsys.readouterr().err
 
 
-
 def test_init_temperature_reaches_the_agent_and_is_checked(tmp_path, capsys):
     out = tmp_path / "t"
     argv = ["rl", "--task", "reach-v3", "--reward", "sparse", "--steps", "40", "--num-envs", "1", "--horizon", "20",
