@@ -38,11 +38,9 @@ def _rl(p):
         "init_temperature": "SAC: the entropy temperature before it is tuned",
     }  # fmt: skip
     for name in ("steps", "seed", "num_envs", "horizon", "size", "render_size", "batch_size", "seed_steps", "n_step",
-                 "disc_every", "disc_resolution", "eval_every", "eval_episodes", "log_every", "threads"):  # fmt: skip
-        p.add_argument("--" + name.replace("_", "-"), type=int, default=d[name].default,
-                       help=f"{helps.get(name, '')} (default {d[name].default})".lstrip())  # fmt: skip
-    for name in ("utd", "gamma", "alpha", "init_temperature"):
-        p.add_argument("--" + name.replace("_", "-"), type=float, default=d[name].default,
+                 "disc_every", "disc_resolution", "eval_every", "eval_episodes", "log_every", "threads",
+                 "utd", "gamma", "alpha", "init_temperature"):  # fmt: skip  (int or float, as the field's default)
+        p.add_argument("--" + name.replace("_", "-"), type=type(d[name].default), default=d[name].default,
                        help=f"{helps.get(name, '')} (default {d[name].default})".lstrip())  # fmt: skip
     p.add_argument("--camera", default="corner", help="the camera the agent and reward see")
     p.add_argument("--critic-layer-norm", action="store_true",

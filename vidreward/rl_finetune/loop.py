@@ -67,7 +67,7 @@ class RLConfig:
     gamma: float = 0.99
     n_step: int = 1  # n-step returns (DrQ-v2 uses 3)
     critic_layer_norm: bool = False  # SAC: LayerNorm in the critics' hidden layers
-    init_temperature: float = 0.1  # SAC: the entropy temperature alpha before tuning
+    init_temperature: float = SACConfig.init_temperature  # SAC: the entropy temperature alpha before tuning
     frame_stack: int = 3  # DrQ-v2 only
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight
     plus_sparse: bool = False  # HOLD: add the sparse success reward
@@ -109,7 +109,7 @@ class RLConfig:
             raise ValueError("--critic-layer-norm is a SAC option (DrQ-v2's critics keep DrQ-v2's architecture)")
         if not self.init_temperature > 0:
             raise ValueError(f"--init-temperature must be positive, got {self.init_temperature}")
-        if self.agent == "drqv2" and self.init_temperature != 0.1:
+        if self.agent == "drqv2" and self.init_temperature != SACConfig.init_temperature:
             raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
         if self.agent == "drqv2" and self.n_step == 1:
             self.n_step = 3
