@@ -40,10 +40,11 @@ setup: .venv/.deps-stamp
 # shared by 2 episodes of every task (pose-matched negatives). corner2 and gripperPOV are never trained on.
 TIME_FLAGS := --fps 10 --speed-range 0.2,0.5 --pause-prob 0.03
 TASKS_PER_POSE ?= 0
+TRAIN_RENDER_FLAGS = --episodes $(EPISODES) --seed 0 --cameras corner,corner3 --views 2 --hand-views 1 --appearance \
+	--camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 --tasks-per-pose $(TASKS_PER_POSE) $(TIME_FLAGS) --size 128 \
+	--val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS)
 $(DATA)/demos/labels/train.json: | setup
-	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes $(EPISODES) --seed 0 --cameras corner,corner3 --views 2 \
-		--hand-views 1 --appearance --camera-jitter 10 --poses-per-camera 12 --episodes-per-pose 2 --tasks-per-pose $(TASKS_PER_POSE) $(TIME_FLAGS) --size 128 \
-		--val-fraction 0.1 --test-fraction 0.2 --workers $(WORKERS) --output $(DATA)/demos
+	$(VR) render-demos --tasks $(DEMO_TASKS) $(TRAIN_RENDER_FLAGS) --output $(DATA)/demos
 
 # Held-out clips never trained on nor selected on (all in test.json): new episodes from the canonical corner
 # view, unseen cameras (corner2, egocentric gripperPOV) and unseen tasks, default appearance. No jitter here: a
@@ -145,6 +146,10 @@ drift-check: $(RUN)/done $(foreach n,$(OFF_EXPERT),$(DATA)/perturbed-$(n)/done)
 	$(PY) bench/reward_alignment.py $(foreach n,$(OFF_EXPERT),$(foreach t,$(subst $(comma), ,$(DRIFT_TASKS)),$(DATA)/perturbed-$(n)/$(t))) \
 		--reward-run $(RUN) --output $(RUN)/drift-check
 	@echo "drift check:     $(RUN)/drift-check/alignment.md"
+
+# A variable's value, for scripts that must render or train exactly as `make demo` does (bench/intask_rl.sh).
+print-%:
+	@echo $($*)
 
 lint: setup
 	.venv/bin/ruff check vidreward tests bench

@@ -24,13 +24,11 @@ DRIFT_REWARDS=${DRIFT_REWARDS:-hold_r,pixel}
 EXTRA=${EXTRA:-}
 NO_RL=${NO_RL:-}
 THREADS=${THREADS:-}
-DEMO_TASKS=reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,button-press-v3,button-press-topdown-v3
+DEMO_TASKS=$(make -s print-DEMO_TASKS)  # make demo's tasks and training-render flags, from the Makefile itself
+FLAGS="$(make -s print-TRAIN_RENDER_FLAGS) $EXTRA"
 mkdir -p "$W"
 # 1. make demo's training clips plus the task's own (render-demos merges into an existing folder's labels). With
 # EXTRA (render-demos flags, e.g. --start-anywhere) every task is rendered here with them instead of copied.
-FLAGS="--episodes 24 --seed 0 --cameras corner,corner3 --views 2 --hand-views 1 --appearance --camera-jitter 10 \
-  --poses-per-camera 12 --episodes-per-pose 2 --tasks-per-pose 0 --fps 10 --speed-range 0.2,0.5 --pause-prob 0.03 \
-  --size 128 --val-fraction 0.1 --test-fraction 0.2 --workers 2 $EXTRA"
 if [ ! -f "$W/demos/done-$TASK" ]; then
   rm -rf "$W/demos"
   if [ -z "$EXTRA" ]; then
@@ -44,8 +42,9 @@ if [ ! -f "$W/demos/done-$TASK" ]; then
 fi
 [ -f "$W/shards/manifest.parquet" ] || $VR shards --source ssv2 --input "$W/demos" --output "$W/shards" --size 64 --workers 2
 # 2. Reward models, with make train's budgets and precision.
-$VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps 3000 --model-steps ranking=6000 \
-  --precision auto ${THREADS:+--threads $THREADS} --resume
+MODEL_STEPS=$(make -s print-MODEL_STEPS)
+$VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps "$(make -s print-TRAIN_STEPS)" \
+  ${MODEL_STEPS:+--model-steps $MODEL_STEPS} --precision "$(make -s print-PRECISION)" ${THREADS:+--threads $THREADS} --resume
 # 3. Off-expert alignment on the task (make drift-check's states), before spending RL time.
 [ -f "$W/run/drift-check/alignment.md" ] || .venv/bin/python bench/reward_alignment.py \
   "$DATA/perturbed-drift/$TASK" "$DATA/perturbed-park/$TASK" --rewards "$DRIFT_REWARDS" --reward-run "$W/run" --output "$W/run/drift-check"
