@@ -57,7 +57,8 @@ def test_init_temperature_reaches_the_agent_and_is_checked(tmp_path, capsys):
     assert ckpt["agent"]["log_alpha"].exp().item() == pytest.approx(0.01)  # no update yet: the initial value
     assert main([*argv, "--resume", "--init-temperature", "0.1"]) == 2  # what was trained under it cannot change
     assert "init_temperature 0.01 -> 0.1" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="--init-temperature must be positive"):
-        RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "y", init_temperature=0.0)
+    for bad in (0.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="--init-temperature must be positive and finite"):
+            RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "y", init_temperature=bad)
     with pytest.raises(ValueError, match="--init-temperature is a SAC option"):
         RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "z", agent="drqv2", init_temperature=0.01)

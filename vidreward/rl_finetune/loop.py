@@ -107,8 +107,8 @@ class RLConfig:
             raise ValueError("--device cuda asked for, but no CUDA device is available")
         if self.agent == "drqv2" and self.critic_layer_norm:
             raise ValueError("--critic-layer-norm is a SAC option (DrQ-v2's critics keep DrQ-v2's architecture)")
-        if not self.init_temperature > 0:
-            raise ValueError(f"--init-temperature must be positive, got {self.init_temperature}")
+        if not (math.isfinite(self.init_temperature) and self.init_temperature > 0):
+            raise ValueError(f"--init-temperature must be positive and finite, got {self.init_temperature}")
         if self.agent == "drqv2" and self.init_temperature != SACConfig.init_temperature:
             raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
         if self.agent == "drqv2" and self.n_step == 1:
