@@ -8,7 +8,10 @@
 # Variables: TASK (faucet-close-v3), W (work folder, /work/intask), DATA (make demo's data: data), MODELS
 # (hold_r), REWARDS (hold_r), SEEDS (0,1,2), RESULTS (rl-intask, under docs/results),
 # DRIFT_REWARDS (hold_r,pixel), EXTRA (more render-demos flags, below), NO_RL (stop after the drift check),
-# THREADS (train --threads; 1 beside RL runs).
+# THREADS (train --threads; 1 beside RL runs), N_STEP (bench_rl --n-step; unset: vidreward rl's 1-step returns).
+# A TASK outside make demo's trained and held-out tasks (e.g. door-lock-v3) gets its own held-out expert clips (seed
+# 1, un-jittered corner, as make shards renders the held-out tasks: the goal image and D's positives) and its own
+# drift/park states, both in W.
 set -e
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
@@ -24,9 +27,26 @@ DRIFT_REWARDS=${DRIFT_REWARDS:-hold_r,pixel}
 EXTRA=${EXTRA:-}
 NO_RL=${NO_RL:-}
 THREADS=${THREADS:-}
+N_STEP=${N_STEP:-}
 DEMO_TASKS=$(make -s print-DEMO_TASKS)  # make demo's tasks and training-render flags, from the Makefile itself
 FLAGS="$(make -s print-TRAIN_RENDER_FLAGS) $EXTRA"
 mkdir -p "$W"
+EXPERT="$DATA/shards,$DATA/shards-eval"
+PERTURBED="$DATA"
+case ",$DEMO_TASKS,$(make -s print-HOLDOUT_TASKS)," in
+  *",$TASK,"*) ;;
+  *)  # 0. held-out expert clips and off-expert states of a task make shards does not render
+    [ -f "$W/expert-demos/labels/test.json" ] || $VR render-demos --tasks "$TASK" --episodes 4 --seed 1 --cameras corner \
+      $(make -s print-TIME_FLAGS) --val-fraction 0 --test-fraction 1 --size 128 --output "$W/expert-demos"
+    [ -f "$W/expert-shards/manifest.parquet" ] || $VR shards --source ssv2 --input "$W/expert-demos" \
+      --output "$W/expert-shards" --size 64 --workers 2
+    EXPERT="$EXPERT,$W/expert-shards"
+    PERTURBED="$W"
+    for n in drift park; do
+      [ -f "$W/perturbed-$n/done" ] || { .venv/bin/python bench/perturbed_rollouts.py --tasks "$TASK" --noise $n \
+        --episodes 16 --expert-shards "$EXPERT" --output "$W/perturbed-$n" && touch "$W/perturbed-$n/done"; }
+    done;;
+esac
 # 1. make demo's training clips plus the task's own (render-demos merges into an existing folder's labels). With
 # EXTRA (render-demos flags, e.g. --start-anywhere) every task is rendered here with them instead of copied.
 if [ ! -f "$W/demos/done-$TASK" ]; then
@@ -47,8 +67,8 @@ $VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps "$(m
   ${MODEL_STEPS:+--model-steps $MODEL_STEPS} --precision "$(make -s print-PRECISION)" ${THREADS:+--threads $THREADS} --resume
 # 3. Off-expert alignment on the task (make drift-check's states), before spending RL time.
 [ -f "$W/run/drift-check/alignment.md" ] || .venv/bin/python bench/reward_alignment.py \
-  "$DATA/perturbed-drift/$TASK" "$DATA/perturbed-park/$TASK" --rewards "$DRIFT_REWARDS" --reward-run "$W/run" --output "$W/run/drift-check"
+  "$PERTURBED/perturbed-drift/$TASK" "$PERTURBED/perturbed-park/$TASK" --rewards "$DRIFT_REWARDS" --reward-run "$W/run" --output "$W/run/drift-check"
 [ -z "$NO_RL" ] || { echo "intask_rl: NO_RL set, stopping after the drift check: $W/run/drift-check/alignment.md"; exit 0; }
 # 4. RL: the committed cells' settings, goal image and D positives from the same un-jittered expert clips.
 .venv/bin/python bench/bench_rl.py rewards --tasks "$TASK" --all-tasks "$TASK" --rewards "$REWARDS" --seeds "$SEEDS" \
-  --results "$RESULTS" --reward-run "$W/run" --expert-shards "$DATA/shards,$DATA/shards-eval"
+  --results "$RESULTS" --reward-run "$W/run" --expert-shards "$EXPERT" ${N_STEP:+--n-step $N_STEP}
