@@ -49,11 +49,12 @@ $(DATA)/demos/labels/train.json: | setup
 # Held-out clips never trained on nor selected on (all in test.json): new episodes from the canonical corner
 # view, unseen cameras (corner2, egocentric gripperPOV) and unseen tasks, default appearance. No jitter here: a
 # counterfactual goal then differs from the true one by the scene only, never by the viewpoint.
+HOLDOUT_RENDER_FLAGS = --episodes 4 --seed 1 --cameras corner,corner3 $(TIME_FLAGS) --val-fraction 0 --test-fraction 1 \
+	--size 128 --workers $(WORKERS)
 $(DATA)/demos-eval/labels/test.json: | setup
 	$(VR) render-demos --tasks $(DEMO_TASKS) --episodes 3 --seed 1 --cameras corner,corner2,gripperPOV $(TIME_FLAGS) \
 		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
-	$(VR) render-demos --tasks $(HOLDOUT_TASKS) --episodes 4 --seed 1 --cameras corner,corner3 $(TIME_FLAGS) \
-		--val-fraction 0 --test-fraction 1 --size 128 --workers $(WORKERS) --output $(DATA)/demos-eval
+	$(VR) render-demos --tasks $(HOLDOUT_TASKS) $(HOLDOUT_RENDER_FLAGS) --output $(DATA)/demos-eval
 
 # Held-out hand-carried views: the trained tasks' held-out episodes (seed 1) from `corner` and one fresh hand pose
 # each (hand poses never trained on).

@@ -10,8 +10,9 @@
 # DRIFT_REWARDS (hold_r,pixel), EXTRA (more render-demos flags, below), NO_RL (stop after the drift check),
 # THREADS (train --threads; 1 beside RL runs), N_STEP (bench_rl --n-step; unset: vidreward rl's 1-step returns).
 # A TASK outside make demo's trained and held-out tasks (e.g. door-lock-v3) gets its own held-out expert clips (seed
-# 1, un-jittered corner, as make shards renders the held-out tasks: the goal image and D's positives) and its own
-# drift/park states, both in W.
+# 1, un-jittered corner and corner3: make shards' HOLDOUT_RENDER_FLAGS, read from the Makefile; the corner clips are
+# the goal image and D's positives) and its own drift/park states, both in W. (The committed door-lock evidence
+# rendered corner only; its corner clips decode to the same frames as these: one simulation feeds every camera.)
 set -e
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
@@ -36,8 +37,8 @@ PERTURBED="$DATA"
 case ",$DEMO_TASKS,$(make -s print-HOLDOUT_TASKS)," in
   *",$TASK,"*) ;;
   *)  # 0. held-out expert clips and off-expert states of a task make shards does not render
-    [ -f "$W/expert-demos/labels/test.json" ] || $VR render-demos --tasks "$TASK" --episodes 4 --seed 1 --cameras corner \
-      $(make -s print-TIME_FLAGS) --val-fraction 0 --test-fraction 1 --size 128 --output "$W/expert-demos"
+    [ -f "$W/expert-demos/labels/test.json" ] || $VR render-demos --tasks "$TASK" $(make -s print-HOLDOUT_RENDER_FLAGS) \
+      --output "$W/expert-demos"
     [ -f "$W/expert-shards/manifest.parquet" ] || $VR shards --source ssv2 --input "$W/expert-demos" \
       --output "$W/expert-shards" --size 64 --workers 2
     EXPERT="$EXPERT,$W/expert-shards"
