@@ -45,6 +45,9 @@ def test_eval_end_to_end(trained, capsys):
     for f in ["reward_curves.rrd", "curves.png", "summary.png", "report.md"]:
         assert (out / f).stat().st_size > 0
     assert "| rank2reward |" in (out / "report.md").read_text()
+    # Clips without the task's progress (any real video): no progress metric, no reference row, no column.
+    assert m["models"]["pixel"]["progress_corr"] is None and "task_reward" not in m["models"]
+    assert "progress_corr" not in (out / "report.md").read_text()
     assert "report.md" in capsys.readouterr().out
 
 
@@ -71,6 +74,54 @@ def test_rrd_holds_frames_and_curves(trained):
     assert len(logged) == 10
     np.testing.assert_allclose(logged, expected, atol=0.02)  # JPEG round trip in the shards
     assert logged[-1] == pytest.approx(0.0, abs=1e-6)  # the goal frame itself
+
+
+def _with_progress(shards, out, progress_of):
+    """A copy of ``shards`` whose manifest carries ``task_reward`` per clip, as render-demos writes it."""
+    import shutil
+
+    import pandas as pd
+
+    shutil.copytree(shards, out)
+    df = pd.read_parquet(out / "manifest.parquet")
+    df["task_reward"] = [progress_of(cid, n) for cid, n in zip(df["clip_id"], df["num_frames"])]
+    df.to_parquet(out / "manifest.parquet")
+    return out
+
+
+def test_progress_corr_and_the_task_reward_reference_row(trained, tmp_path):
+    root, shards, _ = trained
+    # Progress falling along every clip: every reward's progress_corr is minus its VOC, and the reference row
+    # (the progress itself, goal-blind) has VOC -1, progress_corr 1 and chance cf metrics.
+    prog = _with_progress(shards, tmp_path / "s", lambda cid, n: list(-np.arange(n, dtype=float)))
+    out = tmp_path / "o"
+    assert main(["eval", "--run", str(root / "run"), "--shards", str(prog), "--output", str(out), "--models",
+                 "hold_r", "--baselines", "pixel", "--counterfactuals", "2"]) == 0  # fmt: skip
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(m["models"]) == {"hold_r", "pixel", "task_reward"}
+    ref = m["models"]["task_reward"]
+    assert ref["voc"] == pytest.approx(-1.0) and ref["progress_corr"] == pytest.approx(1.0)
+    assert ref["cf_auroc"] == pytest.approx(0.5) and ref["cf_auroc_same_label"] == pytest.approx(0.5)
+    for name in ("hold_r", "pixel"):
+        assert m["models"][name]["progress_corr"] == pytest.approx(-m["models"][name]["voc"])
+    report = (out / "report.md").read_text()
+    assert "| task_reward (privileged reference) |" in report and "progress_corr" in report
+    # ✗ marks compare learned models with the baselines only, never with the privileged row.
+    assert "task_reward (privileged reference) | -1.000" in report
+    # One clip's progress of the wrong length: no reference row, the others still get progress_corr.
+    first = None
+
+    def short_one(cid, n):
+        nonlocal first
+        first = first or cid
+        return list(np.arange(n - (cid == first), dtype=float))
+
+    part = _with_progress(shards, tmp_path / "p", short_one)
+    assert main(["eval", "--run", str(root / "run"), "--shards", str(part), "--output", str(tmp_path / "o2"),
+                 "--split", "all", "--models", "hold_r", "--baselines", "pixel"]) == 0  # fmt: skip
+    m2 = json.loads((tmp_path / "o2" / "metrics.json").read_text())
+    assert "task_reward" not in m2["models"] and any("only 11 of 12 clips" in n for n in m2["notes"])
+    assert np.isfinite(m2["models"]["pixel"]["progress_corr"])
 
 
 def test_missing_run_and_shards_are_one_line_errors(trained, tmp_path, capsys):

@@ -11,6 +11,7 @@ from vidreward.eval.metrics import (
     paired_cf_auroc,
     per_clip_paired_auroc,
     pooled_cf_auroc,
+    progress_correlation,
     value_order_correlation,
 )
 
@@ -30,6 +31,21 @@ def test_reversed_and_constant_curves():
 def test_voc_hand_computed():
     # ranks of [1, 3, 2, 4] vs [1, 2, 3, 4]: d = [0, 1, -1, 0], rho = 1 - 6*2 / (4*15) = 0.8
     assert value_order_correlation(np.array([1.0, 3.0, 2.0, 4.0])) == pytest.approx(0.8)
+
+
+def test_progress_correlation_ranks_against_the_tasks_progress_not_time():
+    # A demonstrator that pauses then retries: progress [0, 1, 1, 1, 0.5, 2]; a reward that copies it is 1 here
+    # while its VOC (time order) is below 1.
+    progress = np.array([0.0, 1.0, 1.0, 1.0, 0.5, 2.0])
+    assert progress_correlation(progress, progress) == pytest.approx(1.0)
+    assert value_order_correlation(progress) < 0.9
+    # Hand-computed: ranks of r = [1, 2, 3, 4] vs ranks of p = [1, 3, 2, 4]: rho = 0.8.
+    assert progress_correlation(np.arange(4.0), np.array([0.0, 2.0, 1.0, 3.0])) == pytest.approx(0.8)
+    assert progress_correlation(np.arange(4.0), -np.arange(4.0)) == pytest.approx(-1.0)
+    assert progress_correlation(np.ones(4), np.arange(4.0)) == 0.0  # a flat reward, as VOC counts it
+    assert progress_correlation(np.arange(4.0), np.ones(4)) == 0.0
+    assert np.isnan(progress_correlation(np.arange(4.0), np.arange(5.0)))  # misaligned: undefined, not a number
+    assert np.isnan(progress_correlation(np.arange(3.0), np.array([0.0, np.nan, 1.0])))
 
 
 def test_misorder_hand_computed_ties_count_half():

@@ -29,6 +29,18 @@ def test_render_demos_ssv2_layout_and_lerobot(tmp_path):
     rec = next(r for r in records if r["episode"] == row["episode"])
     assert abs(row["num_frames"] - (rec["steps"] + 1) / 8) <= 1
     assert row["task"] == row["class"] == "reach-v3"
+    # The task's dense reward per source frame (80 Hz here), rising to the reached goal; eval reads it at the
+    # shards' frames (one value per 10 fps frame: the control step shown there).
+    from vidreward.eval.evaluate import clip_progress
+
+    for e in train + val:
+        rec = next(r for r in records if r["episode"] == e["episode"])
+        assert len(e["task_reward"]) == rec["steps"] + 1 and e["task_reward"][-1] > e["task_reward"][0]
+    progress = clip_progress(shards.clips)
+    for (_, r), p in zip(shards.clips.iterrows(), progress):
+        src = next(e for e in train + val if e["id"] == r["clip_id"])["task_reward"]
+        assert p is not None and len(p) == r["num_frames"]
+        np.testing.assert_allclose(p, [src[min(8 * k, len(src) - 1)] for k in range(len(p))])
     # The two views of an episode are one source video: never each other's negatives.
     assert shards.clips.groupby("episode")["source_video"].nunique().eq(1).all()
     assert shards.clips["source_video"].nunique() == 2

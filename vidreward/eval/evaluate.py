@@ -5,7 +5,9 @@ goal, with K counterfactual goals from clips of other classes, and with K hard c
 other episodes of the same class (never the same source video). Counterfactual goals come from the clips
 being evaluated, from the positive's view (pose, else camera) where there is one, chosen with ``--seed``. Every
 clip is first resized to the run's resolution (``resize_frames``), so clips of any size and aspect ratio
-share one evaluation. Metrics, paired and with bootstrap intervals: ``vidreward/eval/metrics.py``.
+share one evaluation. Metrics, paired and with bootstrap intervals: ``vidreward/eval/metrics.py``. Where every
+clip carries the task's progress per frame (``task_reward``: rendered Meta-World clips), each reward is also
+ranked against it (``progress_corr``) and the progress itself is scored as a privileged reference row.
 """
 
 from __future__ import annotations
@@ -28,12 +30,15 @@ from vidreward.eval.metrics import (
     per_clip_misorder,
     per_clip_paired_auroc,
     pooled_cf_auroc,
+    progress_correlation,
     value_order_correlation,
     weighted_mean,
 )
 from vidreward.models.feature_cache import attach_feature_cache
 
 log = logging.getLogger(__name__)
+PROGRESS_COLUMN = "task_reward"  # per-frame task progress in the manifest (render-demos writes it)
+REFERENCE = "task_reward"  # the row that scores it as a reward
 
 
 @dataclass
@@ -194,6 +199,32 @@ def _stat(values, weights=None) -> tuple[float, list[float]]:
     return weighted_mean(values, weights), bootstrap_ci(values, weights)
 
 
+def clip_progress(df: pd.DataFrame) -> list[np.ndarray | None]:
+    """Per clip, the task's progress at each of its frames, or None where it has none or it does not align.
+
+    ``task_reward`` (Meta-World's dense reward, written by ``render-demos``) holds one value per frame of the
+    source video; where the shards resampled the video (``source_fps`` != ``fps``), frame k takes the value of
+    the source frame shown at ``start_sec + k / fps``, as ``decode_resampled`` picks frames."""
+    if PROGRESS_COLUMN not in df:
+        return [None] * len(df)
+    out = []
+    for _, row in df.iterrows():
+        v, n = row[PROGRESS_COLUMN], int(row["num_frames"])
+        p = None if v is None or np.isscalar(v) else np.asarray(v, np.float64)
+        if p is not None and p.size != n and row.get("source_fps") and row.get("fps"):
+            start = float(row.get("start_sec") or 0.0)
+            src = np.floor((start + np.arange(n) / float(row["fps"])) * float(row["source_fps"]) + 1e-6).astype(int)
+            p = p[src] if src.max() < p.size else None
+        out.append(p if p is not None and p.size == n and np.isfinite(p).all() else None)
+    return out
+
+
+def reference_curve(progress: np.ndarray, n_cf: int, n_hard: int, n_cross: int) -> dict:
+    """The task's progress scored like a model: goal-blind, so its curve under every goal is the same."""
+    tile = lambda k: np.tile(progress, (k, 1))
+    return {"true": progress, "cf": tile(n_cf), "hard": tile(n_hard), "cross": tile(n_cross), "progress": progress}
+
+
 def metrics_for(curves: list[dict]) -> dict:
     """Metrics of one model over clips; each with a 95 % bootstrap interval over clips in ``<name>_ci``.
     Definitions: ``vidreward/eval/metrics.py``."""
@@ -211,6 +242,11 @@ def metrics_for(curves: list[dict]) -> dict:
         "cf_auroc_same_label": ([per_clip_paired_auroc(t, h) for t, h in zip(true, hard)], None),
         "cf_margin": ([per_clip_margin(t, c) / scale for t, c in zip(true, cf)], None),
         "misorder_rate": ([m / n if n else np.nan for m, n in misorder], [n for _, n in misorder]),
+        "progress_corr": ([progress_correlation(c["true"], c["progress"]) if c.get("progress") is not None
+                           else np.nan for c in curves], None),
+        "progress_corr_other_goal": ([np.mean([progress_correlation(h, c["progress"]) for h in c["hard"]])
+                                      if c.get("progress") is not None and len(c["hard"]) else np.nan
+                                      for c in curves], None),
     }
     out: dict = {}
     for key, (values, weights) in per_clip.items():
@@ -246,7 +282,16 @@ def evaluate(cfg: EvalConfig) -> dict:
     unlabelled = int((clip_classes(df) == "").sum())
     if unlabelled:
         notes.append(f"{unlabelled} clips have no class (an unlabelled split): evaluated for voc only")
+    progress = clip_progress(df)
+    with_progress = sum(p is not None for p in progress)
     curves: dict[str, list[dict]] = {m: [] for m in models}
+    if with_progress == len(df):  # a privileged reference row: what a reward that tracks progress exactly scores
+        curves[REFERENCE] = []
+        notes.append(f"`{REFERENCE}` is the simulator's dense reward at each frame (privileged, goal-blind): the "
+                     "VOC a reward that tracks the task's progress exactly scores on these clips; `progress_corr` "
+                     "ranks each reward against it")  # fmt: skip
+    elif with_progress:
+        notes.append(f"only {with_progress} of {len(df)} clips carry `{PROGRESS_COLUMN}`: progress_corr on those only")
     bar = tqdm(total=len(df) * len(models), desc="eval", unit="clip", dynamic_ncols=True)
     for i, row in df.iterrows():
         frames = cache(row["clip_id"])
@@ -258,8 +303,12 @@ def evaluate(cfg: EvalConfig) -> dict:
             curves[name].append({"clip_id": row["clip_id"], "true": r[0], "cf": r[1 : 1 + n_o],
                                  "hard": r[1 + n_o : 1 + n_o + n_s], "cross": r[1 + n_o + n_s :],
                                  "cf_ids": [df.loc[j, "clip_id"] for j in other],
-                                 "hard_ids": [df.loc[j, "clip_id"] for j in same]})  # fmt: skip
+                                 "hard_ids": [df.loc[j, "clip_id"] for j in same], "progress": progress[i]})  # fmt: skip
             bar.update(1)
+        if REFERENCE in curves:
+            curves[REFERENCE].append({"clip_id": row["clip_id"], **reference_curve(progress[i], n_o, n_s, len(cross[i])),
+                                      "cf_ids": [df.loc[j, "clip_id"] for j in other],
+                                      "hard_ids": [df.loc[j, "clip_id"] for j in same]})  # fmt: skip
     bar.close()
     result = {"models": {m: metrics_for(c) for m, c in curves.items()}, "split": cfg.split,
               "run": str(cfg.run), "shards": str(cfg.shards), "seed": cfg.seed, "resolution": resolution,

@@ -28,6 +28,19 @@ def value_order_correlation(rewards: np.ndarray) -> float:
     return float(spearmanr(np.arange(r.size), r).statistic)
 
 
+def progress_correlation(rewards: np.ndarray, progress: np.ndarray) -> float:
+    """Spearman rank correlation between a clip's rewards and the task's own progress at each frame (the
+    simulator's dense reward, where a clip carries one). VOC orders by time, which is progress only while the
+    demonstrator never hesitates, slows or retries; this orders by what the task measures. 0 when either is
+    constant (as VOC), NaN when the clip has no progress."""
+    r, p = np.asarray(rewards, np.float64), np.asarray(progress, np.float64)
+    if p.size != r.size or not np.isfinite(p).all():
+        return float("nan")
+    if r.size < 2 or np.ptp(r) == 0 or np.ptp(p) == 0:
+        return 0.0
+    return float(spearmanr(p, r).statistic)
+
+
 def mean_voc(curves: list[np.ndarray]) -> float:
     """Mean VOC over clips (each curve: rewards along one clip with its true goal)."""
     return float(np.mean([value_order_correlation(c) for c in curves])) if curves else float("nan")

@@ -15,6 +15,8 @@ from vidreward.eval.metrics import goal_tail
 
 METRIC_COLUMNS = ["voc", "voc_other_goal", "cross_view_voc", "cf_auroc", "cf_auroc_same_label", "cf_margin",
                   "misorder_rate"]  # fmt: skip
+PROGRESS_COLUMNS = ["progress_corr", "progress_corr_other_goal"]  # where clips carry the task's progress
+REFERENCE_NAME = "task_reward"  # evaluate.REFERENCE: privileged, never a bar to beat nor a learned model
 COUNT_COLUMNS = ["n_clips", "n_other_goal_pairs", "n_cross_view_pairs", "n_counterfactuals"]
 LOWER_IS_BETTER = {"misorder_rate"}
 BASELINE_NAMES = tuple(BASELINES)
@@ -160,7 +162,7 @@ def best_baseline(models: dict, key: str) -> float | None:
 def not_above_baseline(models: dict, model: str, key: str) -> bool:
     """Whether a learned model's ``key`` fails to beat the best baseline on the same clips."""
     ref, v = best_baseline(models, key), _num(models[model].get(key))
-    if model in BASELINE_NAMES or ref is None or not np.isfinite(v):
+    if model in BASELINE_NAMES or model == REFERENCE_NAME or ref is None or not np.isfinite(v):
         return False
     return v >= ref if key in LOWER_IS_BETTER else v <= ref
 
@@ -177,14 +179,27 @@ def cell(models: dict, model: str, key: str) -> str:
 def table(models: dict) -> list[str]:
     """Markdown: learned models first, then the baselines on the same clips; ✗ marks a learned number that is
     not better than the best baseline."""
-    order = [m for m in models if m not in BASELINE_NAMES] + [m for m in BASELINE_NAMES if m in models]
-    cols = METRIC_COLUMNS + COUNT_COLUMNS
+    special = set(BASELINE_NAMES) | {REFERENCE_NAME}
+    order = [m for m in models if m not in special] + [m for m in BASELINE_NAMES if m in models]
+    order += [REFERENCE_NAME] if REFERENCE_NAME in models else []
+    metric_cols = METRIC_COLUMNS + (PROGRESS_COLUMNS if has_progress(models) else [])
+    cols = metric_cols + COUNT_COLUMNS
     lines = ["| model | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for m in order:
-        cells = [cell(models, m, k) for k in METRIC_COLUMNS] + [str(models[m].get(k, "")) for k in COUNT_COLUMNS]
-        name = f"{m} (baseline)" if m in BASELINE_NAMES else m
+        cells = [cell(models, m, k) for k in metric_cols] + [str(models[m].get(k, "")) for k in COUNT_COLUMNS]
+        name = f"{m} (baseline)" if m in BASELINE_NAMES else f"{m} (privileged reference)" if m == REFERENCE_NAME else m
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines
+
+
+PROGRESS_NOTE = (" `progress_corr` ranks each reward against the task's own progress along the clip (the "
+                 "simulator's dense reward at each frame; true goal, `_other_goal`: another episode's goal), and "
+                 "`task_reward` is that progress scored as a reward: privileged, goal-blind (its cf metrics are 0.5 "
+                 "by construction), the VOC a reward that tracks the task exactly reaches on these clips.")
+
+
+def has_progress(models: dict) -> bool:
+    return any(np.isfinite(_num(v.get("progress_corr"))) for v in models.values())
 
 
 def versions() -> dict:
@@ -208,7 +223,8 @@ def write_report(out: Path, result: dict, argv: list[str] | None = None) -> None
              "Each cell: value [95 % bootstrap interval over clips]. ✗: a learned model not better than the best "
              f"baseline ({', '.join(b for b in BASELINE_NAMES if b in m['models'])}) on the same clips. `cf_auroc*` are paired (each frame under its true "
              "goal vs under a counterfactual goal); `voc_other_goal` is VOC with the last frame of another episode "
-             "of the same task as the goal, as in RL. Definitions: `vidreward/eval/metrics.py`.", "",
+             "of the same task as the goal, as in RL." + (PROGRESS_NOTE if has_progress(m["models"]) else "") +
+             " Definitions: `vidreward/eval/metrics.py`.", "",
              "## All evaluated clips", "", *table(m["models"]), ""]  # fmt: skip
     seen_cams = m.get("camera_seen_in_training", {})
     for key in ("by_seen_task_camera", "by_seen_task", "by_camera", "by_task"):

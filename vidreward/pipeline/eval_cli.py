@@ -41,7 +41,8 @@ def _eval(p):
         fmt = lambda v: "  n/a" if v is None else f"{v:.3f}"
         for name, m in result["metrics"]["models"].items():
             print(f"eval: {name:15s} voc {fmt(m['voc'])}  voc_other_goal {fmt(m['voc_other_goal'])}  cf_auroc "
-                  f"{fmt(m['cf_auroc'])}  same-task {fmt(m['cf_auroc_same_label'])}  misorder {fmt(m['misorder_rate'])}")
+                  f"{fmt(m['cf_auroc'])}  same-task {fmt(m['cf_auroc_same_label'])}  misorder {fmt(m['misorder_rate'])}"
+                  + (f"  progress {fmt(m['progress_corr'])}" if m.get("progress_corr") is not None else ""))
         for note in result["metrics"]["notes"]:
             print(f"eval: note: {note}")
         print(f"eval: {json.dumps(str(cfg.output / 'report.md'))[1:-1]}, rerun {cfg.output / 'reward_curves.rrd'}")

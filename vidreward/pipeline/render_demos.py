@@ -7,7 +7,8 @@ few steps after success. Output::
     DIR/videos/<id>.webm                 VP9 at --fps (80 = every control step), one per view per episode
     DIR/labels/{train,validation,test}.json
                                          [{"id", "label", "template", "placeholders", "class", "source_video",
-                                           "task", "camera", "pose", "seed", "episode", "jitter"}]
+                                           "task", "camera", "pose", "seed", "episode", "jitter",
+                                           "task_reward": Meta-World's dense reward at each frame}]
     DIR/.episodes/<task>-e<k>.json       per-episode record, so an interrupted run resumes
 
 ``--lerobot DIR2`` also writes the episodes as a LeRobot v3.0 dataset (state, action, reward, success,
@@ -341,13 +342,19 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
 
         if renderer is not None:
             grab()
+        # Meta-World's dense reward at every rendered frame (the reset state scored with a zero action): the
+        # task's own progress, which eval sets beside the frame index (time is only a proxy for progress when
+        # the demonstrator hesitates or retries).
+        frame_rewards = [float(env.unwrapped.evaluate_state(obs, np.zeros(env.action_space.shape))[0])]
         states, actions, rewards, successes = [obs.copy()], [], [], []
         success_at = None
         for t in range(max_steps + cfg.tail_steps):
             action = demonstrator.act(obs)
             obs, reward, terminated, truncated, info = env.step(action)
-            if renderer is not None and (t + 1) % every == 0:
-                grab()
+            if (t + 1) % every == 0:
+                frame_rewards.append(float(reward))
+                if renderer is not None:
+                    grab()
             states.append(obs.copy())
             actions.append(action.astype(np.float32))
             rewards.append(float(reward))
@@ -368,7 +375,7 @@ def rollout(task: str, episode: int, seed: int, attempt: int, cfg: RenderConfig,
             renderer.close()
         env.close()
     return {"success_at": success_at, "speed": speed, "states": states, "actions": actions, "rewards": rewards,
-            "successes": successes, "frames": frames, "views": views}  # fmt: skip
+            "successes": successes, "frames": frames, "views": views, "frame_rewards": frame_rewards}  # fmt: skip
 
 
 def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
@@ -404,6 +411,7 @@ def render_episode(job: tuple[str, int], cfg: RenderConfig) -> dict:
             "speed": round(speed, 4), "class": task, "source_video": f"{task.removesuffix('-v3')}-s{cfg.seed}-e{episode:03d}",
             "task": task, "camera": camera_label(cam), "view": c, "pose": pose,
             "appearance": look_id, "seed": seed, "episode": episode, "jitter": cfg.camera_jitter,
+            "task_reward": [round(r, 4) for r in run["frame_rewards"]],
         })  # fmt: skip
     record = {"task": task, "episode": episode, "seed": seed, "steps": len(actions), "success_at": success_at,
               "speed": speed, "entries": entries}  # fmt: skip
