@@ -17,7 +17,7 @@ from pathlib import Path
 
 from eval_table import fmt  # bench/ is on sys.path when this runs as a script
 
-from vidreward.eval.report import BASELINE_NAMES
+from vidreward.eval.report import BASELINE_NAMES, REFERENCE_NAME
 
 VOC_MODELS = ("ranking", "hold_r", "hold_c", "rank2reward")
 CF_MODELS = ("discriminator", "rank2reward")
@@ -35,6 +35,15 @@ ROWS = [
      "voc", VOC_MODELS, "reported"),
     ("`voc_other_goal`, same hand-view clips", "eval-hand", "by_seen_task_camera", "seen/hand", "voc_other_goal",
      VOC_MODELS, "reported"),
+    ("`progress_corr` (against the task's dense reward per frame), new episodes, `corner`", "eval", "by_seen_task_camera",
+     "seen/corner", "progress_corr", VOC_MODELS, "reported"),
+    ("`progress_corr`, unseen camera `corner2`", "eval", "by_seen_task_camera", "seen/corner2", "progress_corr",
+     VOC_MODELS, "reported"),
+    ("`progress_corr`, egocentric `gripperPOV`", "eval", "by_seen_task_camera", "seen/gripperPOV", "progress_corr",
+     VOC_MODELS, "reported"),
+    ("VOC of the dense reward itself (privileged `task_reward`), new episodes, `corner`", "eval", "by_seen_task_camera",
+     "seen/corner", "voc", (REFERENCE_NAME,), "reference"),
+    ("same, unseen tasks", "eval", "by_seen_task", "unseen", "voc", (REFERENCE_NAME,), "reference"),
     ("paired `cf_auroc`, new episodes, `corner`: discriminator / rank2reward", "eval", "by_seen_task_camera", "seen/corner",
      "cf_auroc", CF_MODELS, "≥ 0.95"),
     ("paired `cf_auroc_same_label`, same clips", "eval", "by_seen_task_camera", "seen/corner", "cf_auroc_same_label",
@@ -57,6 +66,8 @@ def cell(models: dict | None, names: tuple[str, ...], key: str) -> str:
     """``a / b / c`` for the named models (eval_table's number format, ✗ on learned ones only)."""
     if models is None:
         return "–"
+    if all(models.get(n, {}).get(key) is None for n in names):  # an eval from before the metric existed
+        return "not measured"
     return " / ".join(fmt(models, n, key, ci=False) if n in models else "–" for n in names)
 
 

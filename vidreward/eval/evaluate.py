@@ -285,11 +285,11 @@ def evaluate(cfg: EvalConfig) -> dict:
     progress = clip_progress(df)
     with_progress = sum(p is not None for p in progress)
     curves: dict[str, list[dict]] = {m: [] for m in models}
-    if with_progress == len(df):  # a privileged reference row: what a reward that tracks progress exactly scores
+    if with_progress == len(df):  # a privileged reference row: the task's own shaped reward, scored as a model
         curves[REFERENCE] = []
-        notes.append(f"`{REFERENCE}` is the simulator's dense reward at each frame (privileged, goal-blind): the "
-                     "VOC a reward that tracks the task's progress exactly scores on these clips; `progress_corr` "
-                     "ranks each reward against it")  # fmt: skip
+        notes.append(f"`{REFERENCE}` is the simulator's dense reward at each frame (the RL oracle's; privileged, "
+                     "goal-blind): how far time order and the task's shaped reward agree on these clips; "
+                     "`progress_corr` ranks each reward against it")  # fmt: skip
     elif with_progress:
         notes.append(f"only {with_progress} of {len(df)} clips carry `{PROGRESS_COLUMN}`: progress_corr on those only")
     bar = tqdm(total=len(df) * len(models), desc="eval", unit="clip", dynamic_ncols=True)

@@ -29,10 +29,10 @@ def value_order_correlation(rewards: np.ndarray) -> float:
 
 
 def progress_correlation(rewards: np.ndarray, progress: np.ndarray) -> float:
-    """Spearman rank correlation between a clip's rewards and the task's own progress at each frame (the
-    simulator's dense reward, where a clip carries one). VOC orders by time, which is progress only while the
-    demonstrator never hesitates, slows or retries; this orders by what the task measures. 0 when either is
-    constant (as VOC), NaN when the clip has no progress."""
+    """Spearman rank correlation between a clip's rewards and the task's own measure of progress at each frame
+    (the simulator's dense reward, where a clip carries one). VOC orders by time, which is progress only while
+    the demonstrator never hesitates, slows or retries; this orders by what the task's shaped reward measures.
+    0 when either is constant (as VOC), NaN when the clip has no progress."""
     r, p = np.asarray(rewards, np.float64), np.asarray(progress, np.float64)
     if p.size != r.size or not np.isfinite(p).all():
         return float("nan")
