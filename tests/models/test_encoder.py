@@ -37,6 +37,26 @@ def test_preprocess_resizes_normalises_and_augments():
     assert aug.shape == (8, 3, 16, 16) and not torch.allclose(aug[0], aug[1])
 
 
+def test_hflip_mirrors_whole_samples_left_right():
+    plain = dict(resolution=16, crop_scale=1.0, shift_pad=0, color_jitter=0.0)
+    ramp = torch.arange(16, dtype=torch.uint8).repeat(16, 1)[..., None].expand(16, 16, 3) * 10
+    frames = ramp[None].repeat(64, 1, 1, 1)
+    x = Preprocess(EncoderConfig(**plain))(frames)
+    always = Preprocess(EncoderConfig(**plain, hflip=1.0))(frames, augment=True)
+    torch.testing.assert_close(always, x.flip(-1), atol=1e-5, rtol=0)
+    assert not torch.allclose(always, x)  # the ramp runs the other way
+    torch.manual_seed(0)
+    half = Preprocess(EncoderConfig(**plain, hflip=0.5))
+    stacked = torch.cat([half.resize(frames)] * 2, dim=1)  # a frame and its goal stacked (early pairing)
+    out = half.normalise(stacked, augment=True)
+    mirrored = (out[:, :3] - x.flip(-1)).abs().amax(dim=(1, 2, 3)) < 1e-5
+    assert 16 < int(mirrored.sum()) < 48  # about half the samples
+    torch.testing.assert_close(out[:, 3:], out[:, :3])  # stacked images share the draw
+    assert torch.equal(half(frames), x)  # never at eval
+    with pytest.raises(ValueError, match="--hflip"):
+        EncoderConfig(hflip=1.5)
+
+
 def test_r3m_checkpoint_layout(tmp_path):
     """R3M saves ``{"r3m": {"module.convnet.<torchvision key>": ...}}``; its depth is read from the keys."""
     import torchvision

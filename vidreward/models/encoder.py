@@ -40,6 +40,7 @@ class EncoderConfig:
     crop_scale: float = 0.8  # random resized crop keeps a side fraction in [crop_scale, 1]
     color_jitter: float = 0.2  # max relative brightness / contrast / saturation change, and per-channel gain / 2
     rotate: float = 0.0  # max in-plane rotation in degrees, drawn per frame (--rotate; 180: any orientation)
+    hflip: float = 0.0  # probability of a left-right mirror per augmented image (--hflip; stacked images together)
     # The trunk's weights in memory, in its own names: a trained checkpoint's, so that loading it needs neither
     # the original weights file nor its path (``load_checkpoint``). Never saved in a config.
     weights: dict | None = field(default=None, repr=False, compare=False)
@@ -54,6 +55,8 @@ class EncoderConfig:
             raise ValueError("--encoder dinov2 needs --pretrained-path (a DINOv2 state_dict such as dinov2_vits14_pretrain.pth)")
         if not 0.0 <= self.rotate <= 180.0:
             raise ValueError(f"--rotate must be in [0, 180] degrees, got {self.rotate}")
+        if not 0.0 <= self.hflip <= 1.0:
+            raise ValueError(f"--hflip must be a probability in [0, 1], got {self.hflip}")
         if self.resolution < 16:
             raise ValueError(f"encoder resolution must be at least 16, got {self.resolution}")
         if self.pretrained_path and not Path(self.pretrained_path).exists():
@@ -109,11 +112,15 @@ class Preprocess(nn.Module):
         return ((x.view(b, c // 3, 3, h, w) - self.mean[:, None]) / self.std[:, None]).view(b, c, h, w)
 
     def _augment(self, x: torch.Tensor) -> torch.Tensor:
-        """Per-sample random resized crop + shift (+ rotation) and colour jitter, vectorised over the batch; the
+        """Per-sample random resized crop + shift (+ rotation, + mirror) and colour jitter, vectorised over the batch; the
         3-channel images stacked in a sample get the same draws."""
         b, c, h, w = x.shape
         dev = x.device
         x = random_crop_shift(x, self.cfg.crop_scale, self.cfg.shift_pad, max_rotation=self.cfg.rotate)
+        if self.cfg.hflip > 0:  # the mirror image of a scene is a view of the mirrored scene: left-right cues
+            # (which way the arm moves on screen) are the camera's, not the task's
+            flip = torch.rand(b, device=dev) < self.cfg.hflip
+            x = torch.where(flip[:, None, None, None], x.flip(-1), x)
         j = self.cfg.color_jitter
         if j > 0:
             x = x.view(b, c // 3, 3, h, w)

@@ -59,6 +59,9 @@ def _train(p):
     p.add_argument("--rotate", type=float, default=d["rotate"].default, metavar="DEG",
                    help="training augmentation: rotate each frame in the image plane by up to DEG degrees (0: off; "
                         "180: any orientation)")  # fmt: skip
+    p.add_argument("--hflip", type=float, default=d["hflip"].default, metavar="P",
+                   help="training augmentation: mirror each image left-right with probability P (0: off); a frame "
+                        "and its goal are mirrored independently, so features cannot keep which way things move on screen")  # fmt: skip
     p.add_argument("--cross-view-prob", type=float, default=0.5,
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
     p.add_argument("--pairing", default=d["pairing"].default, choices=list(PAIRINGS),
@@ -95,7 +98,7 @@ def _train(p):
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
-            augment=not a.no_augment, rotate=a.rotate, cross_view_prob=a.cross_view_prob, pairing=a.pairing,
+            augment=not a.no_augment, rotate=a.rotate, hflip=a.hflip, cross_view_prob=a.cross_view_prob, pairing=a.pairing,
             model_pairing=a.model_pairing, alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
             force=a.force, threads=a.threads, jobs=a.jobs, precision=a.precision,
