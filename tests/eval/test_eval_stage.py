@@ -122,6 +122,12 @@ def test_progress_corr_and_the_task_reward_reference_row(trained, tmp_path):
     m2 = json.loads((tmp_path / "o2" / "metrics.json").read_text())
     assert "task_reward" not in m2["models"] and any("only 11 of 12 clips" in n for n in m2["notes"])
     assert np.isfinite(m2["models"]["pixel"]["progress_corr"])
+    # A dataset that logs a constant reward (many real LeRobot datasets: 0 everywhere) carries no progress.
+    flat = _with_progress(shards, tmp_path / "f", lambda cid, n: [0.0] * n)
+    assert main(["eval", "--run", str(root / "run"), "--shards", str(flat), "--output", str(tmp_path / "o3"),
+                 "--models", "hold_r", "--baselines", "pixel"]) == 0  # fmt: skip
+    m3 = json.loads((tmp_path / "o3" / "metrics.json").read_text())
+    assert "task_reward" not in m3["models"] and m3["models"]["pixel"]["progress_corr"] is None
 
 
 def test_missing_run_and_shards_are_one_line_errors(trained, tmp_path, capsys):

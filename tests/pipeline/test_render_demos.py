@@ -48,6 +48,14 @@ def test_render_demos_ssv2_layout_and_lerobot(tmp_path):
     run_shards(ShardsConfig(source="lerobot", input=lr, output=tmp_path / "l", size=32))
     lshards = FrameShards(tmp_path / "l")
     assert len(lshards) == 4 and set(lshards.clips["camera"]) == {"corner", "gripperPOV"}
+    # The dataset's next.reward becomes the same per-frame task_reward (the reward of arriving at each frame; the
+    # reset frame has none of its own in a LeRobot dataset, so frame 0 is left out).
+    by_episode = {(r["episode"], r["camera"]): p for (_, r), p in zip(shards.clips.iterrows(), progress)}
+    for (_, r), p in zip(lshards.clips.iterrows(), clip_progress(lshards.clips)):
+        q = by_episode[(r["episode_index"], r["camera"])]
+        m = min(len(p), len(q))
+        assert m >= len(q) - 1
+        np.testing.assert_allclose(p[1:m], q[1:m], atol=1e-4)
     # Rerunning skips rendered episodes and gives the same label files.
     again = RenderConfig(output=out, tasks=["reach-v3"], episodes=2, cameras=["corner", "gripperPOV"],
                          camera_jitter=10, size=32, val_fraction=0.5)  # fmt: skip

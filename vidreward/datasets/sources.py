@@ -16,6 +16,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 VIDEO_EXTENSIONS = {".mp4", ".webm", ".mkv", ".avi", ".mov", ".m4v", ".mpg", ".mpeg", ".ogv", ".3gp"}
 
 
@@ -216,10 +218,20 @@ def lerobot(root: Path) -> Iterator[ClipSpec]:
     meta = ds.meta
     if not meta.video_keys:
         raise SourceError(f"LeRobot dataset {root} has no video keys")
+    # A per-frame reward (``next.reward``: after frame t's action) becomes the clip's ``task_reward``, the
+    # reward of arriving at each frame (frame 0 takes its own next.reward), which eval ranks rewards against.
+    rewards = None
+    if "next.reward" in meta.features:
+        rewards = np.asarray(ds.hf_dataset.with_format("numpy")["next.reward"], np.float64).reshape(-1)
     for ep in range(meta.total_episodes):
         row = meta.episodes[ep]
         tasks = row.get("tasks") or []
         task = tasks[0] if tasks else ""
+        extra = {"episode_index": ep, "task": task}
+        if rewards is not None:
+            r = rewards[int(row["dataset_from_index"]) : int(row["dataset_to_index"])]
+            if r.size:
+                extra["task_reward"] = np.concatenate([r[:1], r[:-1]]).round(6).tolist()
         for key in meta.video_keys:
             cam = key.removeprefix("observation.images.")
             start = float(row[f"videos/{key}/from_timestamp"])
@@ -233,7 +245,7 @@ def lerobot(root: Path) -> Iterator[ClipSpec]:
                 str(path),
                 start,
                 end,
-                {"episode_index": ep, "camera": cam, "task": task},
+                {**extra, "camera": cam},
                 class_name=task,
                 source_video=f"episode{ep:06d}",  # every camera of an episode is one recording
             )

@@ -202,9 +202,10 @@ def _stat(values, weights=None) -> tuple[float, list[float]]:
 def clip_progress(df: pd.DataFrame) -> list[np.ndarray | None]:
     """Per clip, the task's progress at each of its frames, or None where it has none or it does not align.
 
-    ``task_reward`` (Meta-World's dense reward, written by ``render-demos``) holds one value per frame of the
-    source video; where the shards resampled the video (``source_fps`` != ``fps``), frame k takes the value of
-    the source frame shown at ``start_sec + k / fps``, as ``decode_resampled`` picks frames."""
+    ``task_reward`` holds one value per frame of the clip's source video (Meta-World's dense reward from
+    ``render-demos``; a LeRobot dataset's ``next.reward``); where the shards resampled the video (``source_fps`` !=
+    ``fps``), frame k takes the value of the source frame shown k / fps seconds into the clip, as
+    ``decode_resampled`` picks frames. A constant reward (a dataset that logs none) says nothing: None."""
     if PROGRESS_COLUMN not in df:
         return [None] * len(df)
     out = []
@@ -212,10 +213,10 @@ def clip_progress(df: pd.DataFrame) -> list[np.ndarray | None]:
         v, n = row[PROGRESS_COLUMN], int(row["num_frames"])
         p = None if v is None or np.isscalar(v) else np.asarray(v, np.float64)
         if p is not None and p.size != n and row.get("source_fps") and row.get("fps"):
-            start = float(row.get("start_sec") or 0.0)
-            src = np.floor((start + np.arange(n) / float(row["fps"])) * float(row["source_fps"]) + 1e-6).astype(int)
+            src = np.floor(np.arange(n) / float(row["fps"]) * float(row["source_fps"]) + 1e-6).astype(int)
             p = p[src] if src.max() < p.size else None
-        out.append(p if p is not None and p.size == n and np.isfinite(p).all() else None)
+        ok = p is not None and p.size == n and np.isfinite(p).all() and np.ptp(p) > 0
+        out.append(p if ok else None)
     return out
 
 
