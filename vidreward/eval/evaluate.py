@@ -6,8 +6,8 @@ other episodes of the same class (never the same source video). Counterfactual g
 being evaluated, from the positive's view (pose, else camera) where there is one, chosen with ``--seed``. Every
 clip is first resized to the run's resolution (``resize_frames``), so clips of any size and aspect ratio
 share one evaluation. Metrics, paired and with bootstrap intervals: ``vidreward/eval/metrics.py``. Where every
-clip carries the task's progress per frame (``task_reward``: rendered Meta-World clips), each reward is also
-ranked against it (``progress_corr``) and the progress itself is scored as a privileged reference row.
+clip carries the task's own reward per frame (``task_reward``: rendered Meta-World clips, LeRobot datasets that log
+one), each reward is also ranked against it (``progress_corr``) and it is scored as a privileged reference row.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from vidreward.eval.metrics import (
 from vidreward.models.feature_cache import attach_feature_cache
 
 log = logging.getLogger(__name__)
-PROGRESS_COLUMN = "task_reward"  # per-frame task progress in the manifest (render-demos writes it)
+PROGRESS_COLUMN = "task_reward"  # the clip's own reward per frame in the manifest (render-demos, LeRobot next.reward)
 REFERENCE = "task_reward"  # the row that scores it as a reward
 
 
@@ -288,9 +288,10 @@ def evaluate(cfg: EvalConfig) -> dict:
     curves: dict[str, list[dict]] = {m: [] for m in models}
     if with_progress == len(df):  # a privileged reference row: the task's own shaped reward, scored as a model
         curves[REFERENCE] = []
-        notes.append(f"`{REFERENCE}` is the simulator's dense reward at each frame (the RL oracle's; privileged, "
-                     "goal-blind): how far time order and the task's shaped reward agree on these clips; "
-                     "`progress_corr` ranks each reward against it")  # fmt: skip
+        notes.append(f"`{REFERENCE}` is the clips' own reward at each frame (rendered Meta-World clips: the "
+                     "simulator's dense reward, the RL oracle's; a LeRobot dataset: its next.reward), privileged and "
+                     "goal-blind: how far time order and the task's reward agree on these clips; `progress_corr` "
+                     "ranks each reward against it")  # fmt: skip
     elif with_progress:
         notes.append(f"only {with_progress} of {len(df)} clips carry `{PROGRESS_COLUMN}`: progress_corr on those only")
     bar = tqdm(total=len(df) * len(models), desc="eval", unit="clip", dynamic_ncols=True)

@@ -192,11 +192,12 @@ def table(models: dict) -> list[str]:
     return lines
 
 
-PROGRESS_NOTE = (" `progress_corr` ranks each reward against the task's own dense reward along the clip (the "
-                 "simulator's shaped reward at each frame, the one RL's `oracle` uses; true goal, `_other_goal`: "
-                 "another episode's goal), and `task_reward` is that reward scored as a model: privileged, "
-                 "goal-blind (its cf metrics are 0.5 by construction), shaped rather than an exact progress measure "
-                 "(drawer-close's stays near 0 until the drawer shuts).")
+PROGRESS_NOTE = (" `progress_corr` ranks each reward against the clip's own reward at each frame (rendered "
+                 "Meta-World clips: the simulator's shaped reward, the one RL's `oracle` uses; LeRobot datasets: "
+                 "their `next.reward`; true goal, `_other_goal`: another episode's goal), and `task_reward` is that "
+                 "reward scored as a model: privileged, goal-blind (its cf metrics are 0.5 by construction), shaped "
+                 "rather than an exact progress measure (Meta-World drawer-close's stays near 0 until the drawer "
+                 "shuts).")
 
 
 def has_progress(models: dict) -> bool:
