@@ -125,15 +125,18 @@ def plot_summary(path: Path, metrics: dict) -> None:
 
     models = list(metrics["models"])
     keys = ["voc", "voc_other_goal", "cf_auroc", "cf_auroc_same_label", "misorder_rate"]
+    keys += ["progress_corr"] if has_progress(metrics["models"]) else []
     width = 0.8 / len(models)
-    fig, ax = plt.subplots(figsize=(1.9 * len(keys) + 2, 3.8))
+    fig, ax = plt.subplots(figsize=(1.9 * len(keys) + 4, 3.8))
     for i, m in enumerate(models):
         v = metrics["models"][m]
         vals = np.array([_num(v.get(k)) for k in keys])
         ci = np.array([v.get(f"{k}_ci") or [np.nan, np.nan] for k in keys], float)
         err = np.abs(np.stack([vals - ci[:, 0], ci[:, 1] - vals]))
+        ref = m == REFERENCE_NAME  # privileged: dotted, so it is not read as a model to beat
         ax.bar(np.arange(len(keys)) + i * width, np.nan_to_num(vals), width, yerr=np.nan_to_num(err), capsize=2,
-               label=m, hatch="//" if m in BASELINE_NAMES else None, edgecolor="0.3" if m in BASELINE_NAMES else None)
+               label=f"{m} (privileged)" if ref else m, hatch="//" if m in BASELINE_NAMES else ".." if ref else None,
+               edgecolor="0.3" if m in BASELINE_NAMES or ref else None, color="white" if ref else None)  # fmt: skip
     ax.set_xticks(np.arange(len(keys)) + 0.4 - width / 2, keys, fontsize=8)
     ax.axhline(0.5, color="0.7", lw=0.8, ls=":")
     ax.set_ylabel("score (misorder: lower is better)")
@@ -141,7 +144,7 @@ def plot_summary(path: Path, metrics: dict) -> None:
     ax.set_ylim(min(-0.1, np.nanmin(lows) - 0.05) if np.isfinite(np.nanmin(lows)) else -0.1, 1.05)
     ax.set_title(f"Reward quality per model ({metrics['models'][models[0]]['n_clips']} clips, split {metrics['split']}), "
                  "95 % bootstrap intervals", fontsize=9)  # fmt: skip
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))  # beside the bars, never over them
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
