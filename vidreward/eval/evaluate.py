@@ -300,17 +300,16 @@ def evaluate(cfg: EvalConfig) -> dict:
         other, same = cfs[i]
         goals = np.stack([frames[-1]] + [cache(df.loc[j, "clip_id"])[-1] for j in other + same + cross[i]])
         n_o, n_s = len(other), len(same)
+        ids = {"cf_ids": [df.loc[j, "clip_id"] for j in other], "hard_ids": [df.loc[j, "clip_id"] for j in same]}
         for name, model in models.items():
             r = score_clip(model, frames, goals)
             curves[name].append({"clip_id": row["clip_id"], "true": r[0], "cf": r[1 : 1 + n_o],
-                                 "hard": r[1 + n_o : 1 + n_o + n_s], "cross": r[1 + n_o + n_s :],
-                                 "cf_ids": [df.loc[j, "clip_id"] for j in other],
-                                 "hard_ids": [df.loc[j, "clip_id"] for j in same], "progress": progress[i]})  # fmt: skip
+                                 "hard": r[1 + n_o : 1 + n_o + n_s], "cross": r[1 + n_o + n_s :], **ids,
+                                 "progress": progress[i]})  # fmt: skip
             bar.update(1)
         if REFERENCE in curves:
             curves[REFERENCE].append({"clip_id": row["clip_id"], **reference_curve(progress[i], n_o, n_s, len(cross[i])),
-                                      "cf_ids": [df.loc[j, "clip_id"] for j in other],
-                                      "hard_ids": [df.loc[j, "clip_id"] for j in same]})  # fmt: skip
+                                      **ids})  # fmt: skip
     bar.close()
     result = {"models": {m: metrics_for(c) for m, c in curves.items()}, "split": cfg.split,
               "run": str(cfg.run), "shards": str(cfg.shards), "seed": cfg.seed, "resolution": resolution,

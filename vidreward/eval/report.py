@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from vidreward.eval.baselines import BASELINES
+from vidreward.eval.evaluate import REFERENCE
 from vidreward.eval.metrics import goal_tail
 
 METRIC_COLUMNS = ["voc", "voc_other_goal", "cross_view_voc", "cf_auroc", "cf_auroc_same_label", "cf_margin",
                   "misorder_rate"]  # fmt: skip
 PROGRESS_COLUMNS = ["progress_corr", "progress_corr_other_goal"]  # where clips carry the task's progress
-REFERENCE_NAME = "task_reward"  # evaluate.REFERENCE: privileged, never a bar to beat nor a learned model
+REFERENCE_NAME = REFERENCE  # the privileged row: never a bar to beat nor a learned model
 COUNT_COLUMNS = ["n_clips", "n_other_goal_pairs", "n_cross_view_pairs", "n_counterfactuals"]
 LOWER_IS_BETTER = {"misorder_rate"}
 BASELINE_NAMES = tuple(BASELINES)
