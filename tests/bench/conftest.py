@@ -41,3 +41,8 @@ def quality_table():
 @pytest.fixture(scope="module")
 def perturbed():
     return load_script("perturbed_rollouts")
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    return load_script("view_sweep")

@@ -188,6 +188,27 @@ def test_synchronised_random_views_and_appearance(tmp_path):
             assert not lo <= p["azimuth"] <= hi and VIEW_RANGES["elevation"][0] <= p["elevation"] <= VIEW_RANGES["elevation"][1]
 
 
+def test_orbit_cameras_are_the_same_fixed_views_for_every_episode(tmp_path):
+    """--orbit: one fixed free camera per azimuth, identical for every episode and task (a viewpoint sweep), each
+    its own ``camera`` label and pose, rendered from the same simulation as the named cameras."""
+    out = tmp_path / "d"
+    run_render(RenderConfig(output=out, tasks=["reach-v3", "drawer-close-v3"], episodes=2, cameras=["corner"],
+                            orbit=(30, 147.5), orbit_elevation=-40, orbit_distance=1.5, fps=10, size=32,
+                            val_fraction=0.0))  # fmt: skip
+    entries = json.loads((out / "labels" / "train.json").read_text())
+    assert len(entries) == 2 * 2 * 3
+    orbit = [e for e in entries if e["camera"] != "corner"]
+    assert {e["camera"] for e in orbit} == {e["pose"] for e in orbit} == {e["view"] for e in orbit} == {"orbit030", "orbit147.5"}
+    for e in orbit:  # the same camera in every episode of every task
+        p = e["view_params"]
+        assert (p["azimuth"], p["elevation"], p["distance"]) == (30.0 if e["camera"] == "orbit030" else 147.5, -40.0, 1.5)
+    run_shards(ShardsConfig(source="ssv2", input=out, output=tmp_path / "s", size=32))
+    shards = FrameShards(tmp_path / "s")
+    assert shards.clips.groupby("source_video")["num_frames"].nunique().eq(1).all()
+    a, b = (shards.frames(f"reach-s0-e000-{v}") for v in ("orbit030", "orbit147.5"))
+    assert np.abs(a.astype(int) - b.astype(int)).mean() > 10  # other azimuth, other picture
+
+
 def test_appearance_changes_the_scene_not_the_state():
     from vidreward.datasets.metaworld_render import Appearance, FrameRenderer, View, make_env
 
@@ -302,6 +323,13 @@ def test_render_flag_errors(tmp_path):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], fps=10, lerobot=tmp_path / "lr")
     with pytest.raises(ValueError, match="nothing to render"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=[], views=0)
+    with pytest.raises(ValueError, match="--orbit takes distinct azimuths"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(0, 360))
+    with pytest.raises(ValueError, match="--orbit takes distinct azimuths"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90, 90))
+    with pytest.raises(ValueError, match="--orbit-elevation must be in"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90,), orbit_elevation=10)
+    assert RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=[], orbit=(90,)).orbit == (90.0,)
     with pytest.raises(ValueError, match="--episodes-per-pose needs --poses-per-camera"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], episodes_per_pose=3)
     assert RenderConfig(output=tmp_path, tasks=["reach-v3"]).episodes_per_pose == 2

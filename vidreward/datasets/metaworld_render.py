@@ -137,6 +137,7 @@ class View:
     lookat: tuple[float, float, float] = VIEW_LOOKAT
     track: str = "world"
     fovy: float | None = None  # vertical field of view (deg); None: the model's global free-camera one (45)
+    name: str | None = None  # the clips' ``camera`` label (None: "random", or "hand" when tracking the hand)
 
     def __post_init__(self) -> None:
         if self.track not in ("world", "hand"):

@@ -75,6 +75,15 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--hand-views", type=int, default=0,
                    help="also render H random hand-carried views per episode, cameras moving with the end effector "
                         "like egocentric and wrist cameras (ranges: HAND_VIEW_RANGES; per pose group)")  # fmt: skip
+    def azimuths(text: str) -> tuple[float, ...]:  # named for argparse's "invalid azimuths value"
+        return tuple(float(v) for v in _csv(text))
+
+    p.add_argument("--orbit", type=azimuths, default=(),
+                   help="AZ,AZ,...: also one fixed free camera per azimuth (deg) around the workspace, the same for "
+                        "every episode (camera 'orbit<az>'): a viewpoint sweep")  # fmt: skip
+    p.add_argument("--orbit-elevation", type=float, default=-35.0, help="orbit cameras' elevation (deg below horizon)")
+    p.add_argument("--orbit-distance", type=float, default=1.6, help="orbit cameras' distance from the workspace (m)")
+    p.add_argument("--orbit-fovy", type=float, default=None, help="orbit cameras' vertical field of view (deg; 45)")
     p.add_argument("--appearance", action="store_true", help="randomise texture tints and lights per pose group")
     p.add_argument("--random-fov", action="store_true",
                    help="random and hand views get a random field of view (VIEW_RANGES / HAND_VIEW_RANGES fovy)")  # fmt: skip
@@ -95,7 +104,8 @@ def _render_demos(p: argparse.ArgumentParser):
             camera_jitter=a.camera_jitter, poses_per_camera=a.poses_per_camera,
             episodes_per_pose=a.episodes_per_pose, tasks_per_pose=a.tasks_per_pose, speed_range=a.speed_range, pause_prob=a.pause_prob,
             start_offset=a.start_offset, start_anywhere=a.start_anywhere, size=a.size,
-            views=a.views, hand_views=a.hand_views, appearance=a.appearance, random_fov=a.random_fov, fps=a.fps,
+            views=a.views, hand_views=a.hand_views, orbit=a.orbit, orbit_elevation=a.orbit_elevation,
+            orbit_distance=a.orbit_distance, orbit_fovy=a.orbit_fovy, appearance=a.appearance, random_fov=a.random_fov, fps=a.fps,
             val_fraction=a.val_fraction, test_fraction=a.test_fraction, workers=a.workers, lerobot=a.lerobot,
         )  # fmt: skip
         _check_writable(cfg.output)

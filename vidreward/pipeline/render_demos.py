@@ -96,6 +96,12 @@ class RenderConfig:
     # per pose group like the jittered poses, all rendered from the one simulation
     hand_views: int = 0  # H > 0: also H random hand-carried views per episode (``camera`` "hand";
     # HAND_VIEW_RANGES): cameras that move with the end effector, as egocentric and wrist cameras do
+    orbit: tuple[float, ...] = ()  # azimuths (deg, free-camera convention): also one fixed free camera per azimuth
+    # looking at VIEW_LOOKAT from orbit_elevation / orbit_distance, the same for every episode (``camera``
+    # "orbit<az>"): a viewpoint sweep around the workspace, for measuring where a reward stops transferring
+    orbit_elevation: float = -35.0  # deg below the horizon (corner2 looks from about -35)
+    orbit_distance: float = 1.6  # m from the look-at point (the middle of VIEW_RANGES)
+    orbit_fovy: float | None = None  # deg; None: the free camera's global 45 (the random views' default)
     appearance: bool = False  # randomise texture tints and lights per pose group (APPEARANCE_RANGES)
     random_fov: bool = False  # random and hand views get a random field of view (VIEW_RANGES / HAND_VIEW_RANGES
     # "fovy"); named cameras keep their own
@@ -149,8 +155,15 @@ class RenderConfig:
             raise ValueError("--start-anywhere and --start-offset exclude each other")
         if self.views < 0 or self.hand_views < 0:
             raise ValueError(f"--views and --hand-views must be >= 0, got {self.views} and {self.hand_views}")
-        if not self.cameras and not self.views and not self.hand_views:
-            raise ValueError("nothing to render: give --cameras, --views or --hand-views")
+        if not self.cameras and not self.views and not self.hand_views and not self.orbit:
+            raise ValueError("nothing to render: give --cameras, --views, --hand-views or --orbit")
+        self.orbit = tuple(float(a) for a in self.orbit)
+        bad = [f"{a:g}" for a in self.orbit if not 0.0 <= a < 360.0]
+        if bad or len(set(self.orbit)) != len(self.orbit):
+            raise ValueError(f"--orbit takes distinct azimuths in [0, 360) degrees, got {','.join(f'{a:g}' for a in self.orbit)}")
+        if not -90.0 < self.orbit_elevation < 0.0 or not 0.1 <= self.orbit_distance <= 5.0:
+            raise ValueError("--orbit-elevation must be in (-90, 0) degrees and --orbit-distance in [0.1, 5] m, got "
+                             f"{self.orbit_elevation:g} and {self.orbit_distance:g}")
         if self.fps <= 0 or abs(CONTROL_HZ / self.fps - round(CONTROL_HZ / self.fps)) > 1e-6:
             raise ValueError(f"--fps must divide the {CONTROL_HZ:g} Hz control rate (80, 40, 20, 16, 10, ...), got {self.fps}")
         if self.tail_steps < CONTROL_HZ / self.fps:
@@ -218,14 +231,22 @@ def episode_views(cfg: RenderConfig, episode: int, episode_seed_: int,
                   task: str | None = None) -> dict[str, tuple[str, str | View]]:  # fmt: skip
     """``{clip suffix: (pose id, camera)}`` for every view of ``episode``: the named cameras (jittered as
     ``camera_pose`` says), then ``cfg.views`` random free-camera views and ``cfg.hand_views`` hand-carried
-    views of the episode's pose group."""
+    views of the episode's pose group, then the fixed ``cfg.orbit`` cameras."""
     group, gseed = pose_group(cfg, episode, episode_seed_, task)
     views = {c: (camera_pose(cfg, c, episode, episode_seed_, task)[0], c) for c in cfg.cameras}
     for j in range(cfg.views):
         views[f"v{j}"] = (f"random/{group}v{j}", View.sample(np.random.default_rng([*gseed, j]), cfg.random_fov))
     for j in range(cfg.hand_views):
         views[f"h{j}"] = (f"hand/{group}h{j}", View.sample_hand(np.random.default_rng([*gseed, 31, j]), cfg.random_fov))
+    for az in cfg.orbit:
+        name = orbit_name(az)
+        views[name] = (name, View(az, cfg.orbit_elevation, cfg.orbit_distance, fovy=cfg.orbit_fovy, name=name))
     return views
+
+
+def orbit_name(azimuth: float) -> str:
+    """The view suffix, pose id and ``camera`` label of an ``orbit`` camera: "orbit150", "orbit147.5"."""
+    return f"orbit{azimuth:03.0f}" if float(azimuth).is_integer() else f"orbit{azimuth:g}"
 
 
 def view_names(cfg: RenderConfig) -> list[str]:
@@ -236,7 +257,7 @@ def view_names(cfg: RenderConfig) -> list[str]:
 def camera_label(cam: str | View) -> str:
     """The ``camera`` label of a clip: the named camera, "random" for a free view, "hand" for a hand-carried one."""
     if isinstance(cam, View):
-        return "hand" if cam.track == "hand" else "random"
+        return cam.name or ("hand" if cam.track == "hand" else "random")
     return cam
 
 
