@@ -35,6 +35,7 @@ from vidreward.pipeline.render_demos import orbit_name
 REPO = Path(__file__).resolve().parents[1]
 VR = [sys.executable, "-m", "vidreward"]
 NAMED = {"corner": 42.0, "corner3": 146.0, "corner2": 148.0}  # azimuths of the named cameras (deg, about VIEW_LOOKAT)
+NOT_PLOTTED = ("discriminator", "random_encoder", "imagenet_lite0")  # in the table; the discriminator's VOC is not its job
 OFFSET = {"corner2": 5.0, "corner3": -5.0}  # plotting only: corner2 and corner3 share an azimuth
 METRICS = ("voc", "voc_other_goal", "cross_view_voc", "progress_corr")
 
@@ -61,6 +62,8 @@ def build(a, work: Path) -> Path:
     if not (shards / "manifest.parquet").exists():
         run([*VR, "shards", "--source", "ssv2", "--input", str(demos), "--output", str(shards), "--size", "64",
              "--workers", str(a.workers)])  # fmt: skip
+    if a.clips_only:
+        sys.exit(f"view_sweep: clips in {shards} (--clips-only: no eval)")
     if not (ev / "metrics.json").exists():
         run([*VR, "eval", "--run", a.run, "--shards", str(shards), "--split", "test", "--output", str(ev)])
     return ev / "metrics.json"
@@ -88,19 +91,33 @@ def table(metrics: dict, azimuths: list[float]) -> list[dict]:
     return rows
 
 
-def write_md(rows: list[dict], path: Path, cmd: str, seen: dict) -> None:
+def nearest_training_view(views: pd.DataFrame, azimuth: float, elevation: float) -> float:
+    """Angle (deg) between a camera's viewing direction and the nearest training random view's."""
+    def direction(az, el):
+        az, el = np.deg2rad(np.asarray(az, float)), np.deg2rad(np.asarray(el, float))
+        return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1)
+
+    if views.empty:
+        return float("nan")
+    cos = direction(views["azimuth"], views["elevation"]) @ direction(azimuth, elevation)
+    return float(np.degrees(np.arccos(np.clip(cos.max(), -1.0, 1.0))))
+
+
+def write_md(rows: list[dict], path: Path, cmd: str, seen: dict, nearest: dict | None = None) -> None:
     df = pd.DataFrame(rows)
     rewards = [r for r in dict.fromkeys(df["reward"]) if r != "task_reward"]
     learned = [r for r in rewards if r not in BASELINE_NAMES]
     base = [r for r in rewards if r in BASELINE_NAMES]
     lines = [f"VOC (true goal) per camera, held-out episodes of the trained tasks; `{cmd}`", "",
-             "| camera | azimuth | seen in training | clips | " + " | ".join(learned) + " ‖ " + " | ".join(base) + " |",
-             "|---|---|---|---|" + "---|" * len(rewards)]  # fmt: skip
+             "| camera | azimuth | seen in training | nearest training random view (deg) | clips | " + " | ".join(learned)
+             + " ‖ " + " | ".join(base) + " |", "|---|---|---|---|---|" + "---|" * len(rewards)]  # fmt: skip
+    nearest = nearest or {}
     for cam, g in df.groupby("camera", sort=False):
         v = g.set_index("reward")["voc"]
         best = max(v[b] for b in base)
         cells = [f"{v[r]:.2f}" + ("" if v[r] > best else "✗") for r in learned] + [f"{v[b]:.2f}" for b in base]
-        lines.append(f"| {cam} | {g['azimuth'].iloc[0]:g} | {seen.get(cam, '')} | {g['n_clips'].iloc[0]} | "
+        near = f"{nearest[cam]:.0f}" if cam in nearest else ""
+        lines.append(f"| {cam} | {g['azimuth'].iloc[0]:g} | {seen.get(cam, '')} | {near} | {g['n_clips'].iloc[0]} | "
                      + " | ".join(cells[: len(learned)]) + " ‖ " + " | ".join(cells[len(learned):]) + " |")  # fmt: skip
     lines += ["", "✗: not above the best baseline on the same clips. Orbit cameras: upright free cameras, 45° field of view."]
     path.write_text("\n".join(lines) + "\n")
@@ -113,6 +130,7 @@ def plot(rows: list[dict], views: pd.DataFrame, path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     df = pd.DataFrame(rows)
+    df = df[~df["reward"].isin(NOT_PLOTTED)]
     orbit = df[df["camera"].str.startswith("orbit")]
     fig, ax = plt.subplots(figsize=(10, 5))
     lo, hi = VIEW_RANGES["azimuth_excluded"]
@@ -127,7 +145,7 @@ def plot(rows: list[dict], views: pd.DataFrame, path: Path, title: str) -> None:
         g = g.sort_values("azimuth")
         label = f"{name} (privileged reference)" if name == "task_reward" else name
         ax.plot(g["azimuth"], g["voc"], label=label, ms=4, **styles.get(name, {}))
-    named = df[~df["camera"].str.startswith("orbit")]
+    named = df[~df["camera"].str.startswith("orbit") & df["reward"].isin([*learned, "pixel"])]
     for name, g in named.groupby("reward", sort=False):
         st = styles.get(name, {})
         ax.scatter(g["azimuth"] + g["camera"].map(OFFSET).fillna(0), g["voc"], marker="*", s=120,
@@ -136,9 +154,9 @@ def plot(rows: list[dict], views: pd.DataFrame, path: Path, title: str) -> None:
     ax.plot(views["azimuth"], np.full(len(views), ymin + 0.02), "|", color="tab:red", ms=14, mew=1.5,
             label=f"training random views ({len(views)}; elevation {views['elevation'].min():.0f}° to {views['elevation'].max():.0f}°)")
     for cam in named["camera"].unique():
-        ax.annotate(cam + (" (unseen)" if cam == "corner2" else " (trained)"), (NAMED[cam] + OFFSET.get(cam, 0), 0.99),
-                    rotation=90, fontsize=7, ha="center", va="top")  # fmt: skip
-    ax.scatter([], [], marker="*", s=120, color="w", edgecolor="k", label="named camera (upside down, its own lens)")
+        ax.annotate(cam + (" (unseen)" if cam == "corner2" else " (trained)"), (NAMED[cam] + OFFSET.get(cam, 0), ymin + 0.06),
+                    rotation=90, fontsize=7, ha="center", va="bottom")  # fmt: skip
+    ax.scatter([], [], marker="*", s=120, color="w", edgecolor="k", label="named camera (upside down, its own lens):\nlearned models and pixel")
     ax.set(xlim=(-5, 365), ylim=(ymin, 1.0), xlabel="camera azimuth (deg; free camera, corner2's elevation and distance)",
            ylabel="VOC, true goal", title=title)  # fmt: skip
     ax.set_xticks(range(0, 361, 30))
@@ -160,12 +178,13 @@ def main() -> None:
     ap.add_argument("--elevation", type=float, default=-35.0, help="orbit elevation (deg; corner2's)")
     ap.add_argument("--distance", type=float, default=1.85, help="orbit distance (m; corner2's)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--clips-only", action="store_true", help="render and shard the clips, then stop (no models needed)")
     ap.add_argument("--copy", type=Path, default=None, help="also copy the eval, tables and plot here")
     a = ap.parse_args()
     a.tasks = a.tasks or make("DEMO_TASKS")
     azimuths = [float(v) for v in a.azimuths.split(",")]
     a.work.mkdir(parents=True, exist_ok=True)
-    metrics = json.loads(build(a, a.work).read_text())["metrics"]
+    metrics = json.loads(build(a, a.work).read_text())
     rows = table(metrics, azimuths)
     with open(a.work / "sweep.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -174,16 +193,18 @@ def main() -> None:
     cmd = " ".join(["bench/view_sweep.py", "--run", a.run, "--train-shards", str(a.train_shards), "--azimuths",
                     a.azimuths, "--elevation", f"{a.elevation:g}", "--distance", f"{a.distance:g}"])  # fmt: skip
     seen = {c: ("yes" if s else "no") for c, s in metrics.get("camera_seen_in_training", {}).items()}
-    write_md(rows, a.work / "sweep.md", cmd, seen)
     views = training_views(a.train_shards)
+    nearest = {orbit_name(az): nearest_training_view(views, az, a.elevation) for az in azimuths}
+    write_md(rows, a.work / "sweep.md", cmd, seen, nearest)
     plot(rows, views, a.work / "sweep.png", f"VOC by camera azimuth, held-out episodes of the trained tasks ({a.run})")
     print((a.work / "sweep.md").read_text())
     if a.copy:
         a.copy.mkdir(parents=True, exist_ok=True)
         for name in ("sweep.csv", "sweep.md", "sweep.png"):
             shutil.copy(a.work / name, a.copy / name)
-        shutil.copytree(a.work / "eval", a.copy / "eval", dirs_exist_ok=True,
-                        ignore=shutil.ignore_patterns("*.rrd", "curves.npz"))  # fmt: skip
+        (a.copy / "eval").mkdir(exist_ok=True)
+        for name in ("metrics.json", "report.md"):  # the evidence; the eval's plots and recording stay in --work
+            shutil.copy(a.work / "eval" / name, a.copy / "eval" / name)
 
 
 if __name__ == "__main__":

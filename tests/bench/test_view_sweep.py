@@ -20,7 +20,7 @@ def test_rows_per_orbit_and_named_camera_and_the_baseline_marks(sweep, tmp_path)
     lines = (tmp_path / "sweep.md").read_text().splitlines()
     row = {line.split(" | ")[0].strip("| "): line for line in lines if line.startswith("| orbit") or line.startswith("| corner")}
     assert "| 0.90 ‖ 0.70 | 0.50 |" in row["orbit000"]  # above pixel: no mark
-    assert "| 0.20✗ ‖" in row["orbit147.5"] and "| corner2 | 148 | no | 7 | 0.30✗" in row["corner2"]
+    assert "| 0.20✗ ‖" in row["orbit147.5"] and "| corner2 | 148 | no |  | 7 | 0.30✗" in row["corner2"]
     views = pd.DataFrame({"azimuth": [10.0, 200.0], "elevation": [-20.0, -50.0]})
     sweep.plot(rows, views, tmp_path / "sweep.png", "t")
     assert (tmp_path / "sweep.png").stat().st_size > 10_000
@@ -34,3 +34,10 @@ def test_training_views_are_the_distinct_random_poses_of_the_train_split(sweep, 
                   "view_params": [json.dumps(p) if p else None for p in params]}).to_parquet(tmp_path / "manifest.parquet")  # fmt: skip
     views = sweep.training_views(tmp_path)
     assert views.to_dict("list") == {"azimuth": [10.0, 200.0], "elevation": [-20.0, -50.0]}
+
+
+def test_nearest_training_view_is_the_angle_between_viewing_directions(sweep):
+    views = pd.DataFrame({"azimuth": [0.0, 90.0], "elevation": [0.0, -30.0]})
+    assert abs(sweep.nearest_training_view(views, 20.0, 0.0) - 20.0) < 1e-6
+    assert abs(sweep.nearest_training_view(views, 90.0, -60.0) - 30.0) < 1e-6
+    assert abs(sweep.nearest_training_view(views, 350.0, 0.0) - 10.0) < 1e-6  # across 0/360
