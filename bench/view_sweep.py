@@ -72,7 +72,9 @@ def build(a, work: Path) -> Path:
 def training_views(train_shards: Path) -> pd.DataFrame:
     """Azimuth and elevation of every distinct random free view in the training split."""
     clips = pd.read_parquet(train_shards / "manifest.parquet")
-    clips = clips[(clips["split"] == "train") & (clips.get("camera") == "random")]
+    if not {"camera", "pose", "view_params"} <= set(clips.columns):  # e.g. real video: no free views to mark
+        return pd.DataFrame(columns=["azimuth", "elevation"])
+    clips = clips[(clips["split"] == "train") & (clips["camera"] == "random")]
     rows = {}
     for pose, params in zip(clips["pose"], clips["view_params"]):
         p = json.loads(params) if isinstance(params, str) else dict(params)
@@ -151,8 +153,10 @@ def plot(rows: list[dict], views: pd.DataFrame, path: Path, title: str) -> None:
         ax.scatter(g["azimuth"] + g["camera"].map(OFFSET).fillna(0), g["voc"], marker="*", s=120,
                    color=st.get("color", "k"), edgecolor="k", zorder=5)  # fmt: skip
     ymin = min(-0.2, float(np.nanmin(df["voc"].astype(float))) - 0.05)
-    ax.plot(views["azimuth"], np.full(len(views), ymin + 0.02), "|", color="tab:red", ms=14, mew=1.5,
-            label=f"training random views ({len(views)}; elevation {views['elevation'].min():.0f}° to {views['elevation'].max():.0f}°)")
+    if len(views):
+        ax.plot(views["azimuth"], np.full(len(views), ymin + 0.02), "|", color="tab:red", ms=14, mew=1.5,
+                label=f"training random views ({len(views)}; elevation {views['elevation'].min():.0f}° to "
+                      f"{views['elevation'].max():.0f}°)")  # fmt: skip
     for cam in named["camera"].unique():
         ax.annotate(cam + (" (unseen)" if cam == "corner2" else " (trained)"), (NAMED[cam] + OFFSET.get(cam, 0), ymin + 0.06),
                     rotation=90, fontsize=7, ha="center", va="bottom")  # fmt: skip

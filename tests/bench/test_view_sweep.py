@@ -41,3 +41,11 @@ def test_nearest_training_view_is_the_angle_between_viewing_directions(sweep):
     assert abs(sweep.nearest_training_view(views, 20.0, 0.0) - 20.0) < 1e-6
     assert abs(sweep.nearest_training_view(views, 90.0, -60.0) - 30.0) < 1e-6
     assert abs(sweep.nearest_training_view(views, 350.0, 0.0) - 10.0) < 1e-6  # across 0/360
+
+
+def test_a_manifest_without_free_views_marks_none(sweep, tmp_path):
+    pd.DataFrame({"split": ["train"], "clip_id": ["a"]}).to_parquet(tmp_path / "manifest.parquet")
+    assert sweep.training_views(tmp_path).empty
+    rows = sweep.table({"by_camera": {"orbit000": cam(0.9, 0.7)}}, [0.0])
+    sweep.plot(rows, sweep.training_views(tmp_path), tmp_path / "sweep.png", "t")
+    assert (tmp_path / "sweep.png").exists()
