@@ -6,8 +6,8 @@ around the workspace, on held-out episodes of the trained tasks, beside the base
 
 Steps, each skipped when its output exists (so a rerun only redraws): ``vidreward render-demos`` of the 7 trained
 tasks' held-out episodes (seed 1, the same episodes and demonstrator timing as ``make shards``' held-out clips,
-default appearance) from the named ``corner`` and ``corner2`` and ``corner3`` cameras plus ``--orbit`` cameras at the azimuths,
-``vidreward shards``, ``vidreward eval --split test`` (the per-camera breakdown is the sweep). Then ``sweep.csv``
+default appearance) from the named ``corner``, ``corner2`` and ``corner3`` cameras plus ``--orbit`` cameras at
+the azimuths, ``vidreward shards``, ``vidreward eval --split test`` (the per-camera breakdown is the sweep). Then ``sweep.csv``
 (camera, azimuth, metric per model and baseline), ``sweep.md`` and ``sweep.png``: VOC against azimuth, the
 training data's random free views as ticks (azimuth; ``corner2``'s excluded band shaded) and the named cameras as
 points. The orbit cameras share ``corner2``'s elevation and distance by default, with the free camera's 45-degree

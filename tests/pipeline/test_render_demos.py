@@ -329,6 +329,10 @@ def test_render_flag_errors(tmp_path):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90, 90))
     with pytest.raises(ValueError, match="--orbit-elevation must be in"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90,), orbit_elevation=10)
+    with pytest.raises(ValueError, match="--orbit-fovy needs --orbit"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit_fovy=60)
+    with pytest.raises(ValueError, match="--orbit-fovy must be in"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90,), orbit_fovy=500)
     assert RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=[], orbit=(90,)).orbit == (90.0,)
     with pytest.raises(ValueError, match="--episodes-per-pose needs --poses-per-camera"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], episodes_per_pose=3)

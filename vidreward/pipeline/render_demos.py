@@ -164,6 +164,10 @@ class RenderConfig:
         if not -90.0 < self.orbit_elevation < 0.0 or not 0.1 <= self.orbit_distance <= 5.0:
             raise ValueError("--orbit-elevation must be in (-90, 0) degrees and --orbit-distance in [0.1, 5] m, got "
                              f"{self.orbit_elevation:g} and {self.orbit_distance:g}")
+        if self.orbit_fovy is not None and not self.orbit:
+            raise ValueError("--orbit-fovy needs --orbit AZ,... (without orbit cameras it would be ignored)")
+        if self.orbit_fovy is not None and not 1.0 <= self.orbit_fovy <= 170.0:  # View's own bound, named by flag
+            raise ValueError(f"--orbit-fovy must be in [1, 170] degrees, got {self.orbit_fovy:g}")
         if self.fps <= 0 or abs(CONTROL_HZ / self.fps - round(CONTROL_HZ / self.fps)) > 1e-6:
             raise ValueError(f"--fps must divide the {CONTROL_HZ:g} Hz control rate (80, 40, 20, 16, 10, ...), got {self.fps}")
         if self.tail_steps < CONTROL_HZ / self.fps:
