@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import shutil
 import subprocess
@@ -28,13 +29,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vidreward.datasets.metaworld_render import VIEW_RANGES
+from vidreward.datasets.metaworld_render import VIEW_LOOKAT, VIEW_RANGES, make_env
 from vidreward.eval.report import BASELINE_NAMES
 from vidreward.pipeline.render_demos import orbit_name
 
 REPO = Path(__file__).resolve().parents[1]
 VR = [sys.executable, "-m", "vidreward"]
-NAMED = {"corner": 42.0, "corner3": 146.0, "corner2": 148.0}  # azimuths of the named cameras (deg, about VIEW_LOOKAT)
+NAMED = ("corner", "corner3", "corner2")  # Meta-World's named cameras in the sweep (render order)
 NOT_PLOTTED = ("discriminator", "random_encoder", "imagenet_lite0")  # in the table; the discriminator's VOC is not its job
 OFFSET = {"corner2": 5.0, "corner3": -5.0}  # plotting only: corner2 and corner3 share an azimuth
 METRICS = ("voc", "voc_other_goal", "cross_view_voc", "progress_corr")
@@ -82,9 +83,27 @@ def training_views(train_shards: Path) -> pd.DataFrame:
     return pd.DataFrame(sorted(rows.values()), columns=["azimuth", "elevation"])
 
 
-def table(metrics: dict, azimuths: list[float]) -> list[dict]:
+@functools.cache
+def named_azimuths(task: str = "reach-v3") -> dict[str, float]:
+    """Azimuth (deg, free-camera convention) of each named camera's position about ``VIEW_LOOKAT``, read from
+    Meta-World's model: where it stands on the orbit (corner 42, corner3 146, corner2 148 in metaworld 3.1)."""
+    env = make_env(task, seed=0)
+    try:
+        env.reset()
+        model, data = env.unwrapped.model, env.unwrapped.data
+        out = {}
+        for cam in NAMED:
+            rel = np.asarray(VIEW_LOOKAT) - data.cam_xpos[model.camera(cam).id]
+            out[cam] = float(np.degrees(np.arctan2(rel[1], rel[0])) % 360.0)
+        return out
+    finally:
+        env.close()
+
+
+def table(metrics: dict, azimuths: list[float], named: dict[str, float] | None = None) -> list[dict]:
     by_cam = metrics["by_camera"]
-    cams = [(orbit_name(az), az) for az in azimuths] + [(c, az) for c, az in NAMED.items() if c in by_cam]
+    named = named_azimuths() if named is None else named
+    cams = [(orbit_name(az), az) for az in azimuths] + [(c, az) for c, az in named.items() if c in by_cam]
     rows = []
     for cam, az in cams:
         for name, m in by_cam[cam].items():
@@ -119,7 +138,7 @@ def write_md(rows: list[dict], path: Path, cmd: str, seen: dict, nearest: dict |
         best = max(v[b] for b in base)
         cells = [f"{v[r]:.2f}" + ("" if v[r] > best else "✗") for r in learned] + [f"{v[b]:.2f}" for b in base]
         near = f"{nearest[cam]:.0f}" if cam in nearest else ""
-        lines.append(f"| {cam} | {g['azimuth'].iloc[0]:g} | {seen.get(cam, '')} | {near} | {g['n_clips'].iloc[0]} | "
+        lines.append(f"| {cam} | {round(g['azimuth'].iloc[0], 1):g} | {seen.get(cam, '')} | {near} | {g['n_clips'].iloc[0]} | "
                      + " | ".join(cells[: len(learned)]) + " ‖ " + " | ".join(cells[len(learned):]) + " |")  # fmt: skip
     lines += ["", "✗: not above the best baseline on the same clips. Orbit cameras: upright free cameras, 45° field of view."]
     path.write_text("\n".join(lines) + "\n")
@@ -157,8 +176,9 @@ def plot(rows: list[dict], views: pd.DataFrame, path: Path, title: str) -> None:
         ax.plot(views["azimuth"], np.full(len(views), ymin + 0.02), "|", color="tab:red", ms=14, mew=1.5,
                 label=f"training random views ({len(views)}; elevation {views['elevation'].min():.0f}° to "
                       f"{views['elevation'].max():.0f}°)")  # fmt: skip
+    g_az = named.groupby("camera")["azimuth"].first()
     for cam in named["camera"].unique():
-        ax.annotate(cam + (" (unseen)" if cam == "corner2" else " (trained)"), (NAMED[cam] + OFFSET.get(cam, 0), ymin + 0.06),
+        ax.annotate(cam + (" (unseen)" if cam == "corner2" else " (trained)"), (g_az[cam] + OFFSET.get(cam, 0), ymin + 0.06),
                     rotation=90, fontsize=7, ha="center", va="bottom")  # fmt: skip
     ax.scatter([], [], marker="*", s=120, color="w", edgecolor="k", label="named camera (upside down, its own lens):\nlearned models and pixel")
     ax.set(xlim=(-5, 365), ylim=(ymin, 1.0), xlabel="camera azimuth (deg; free camera, corner2's elevation and distance)",

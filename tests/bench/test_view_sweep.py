@@ -13,17 +13,29 @@ def cam(ranking: float, pixel: float) -> dict:
 def test_rows_per_orbit_and_named_camera_and_the_baseline_marks(sweep, tmp_path):
     metrics = {"by_camera": {"orbit000": cam(0.9, 0.7), "orbit147.5": cam(0.2, 0.7), "corner": cam(0.85, 0.8),
                              "corner2": cam(0.3, 0.72)}}  # fmt: skip
-    rows = sweep.table(metrics, [0.0, 147.5])
+    rows = sweep.table(metrics, [0.0, 147.5], named={"corner": 42.3, "corner3": 146.3, "corner2": 148.4})
     assert [(r["camera"], r["azimuth"]) for r in rows if r["reward"] == "ranking"] == [
-        ("orbit000", 0.0), ("orbit147.5", 147.5), ("corner", 42.0), ("corner2", 148.0)]
+        ("orbit000", 0.0), ("orbit147.5", 147.5), ("corner", 42.3), ("corner2", 148.4)]
     sweep.write_md(rows, tmp_path / "sweep.md", "cmd", {"corner": "yes", "corner2": "no"})
     lines = (tmp_path / "sweep.md").read_text().splitlines()
     row = {line.split(" | ")[0].strip("| "): line for line in lines if line.startswith("| orbit") or line.startswith("| corner")}
     assert "| 0.90 ‖ 0.70 | 0.50 |" in row["orbit000"]  # above pixel: no mark
-    assert "| 0.20✗ ‖" in row["orbit147.5"] and "| corner2 | 148 | no |  | 7 | 0.30✗" in row["corner2"]
+    assert "| 0.20✗ ‖" in row["orbit147.5"] and "| corner2 | 148.4 | no |  | 7 | 0.30✗" in row["corner2"]
     views = pd.DataFrame({"azimuth": [10.0, 200.0], "elevation": [-20.0, -50.0]})
     sweep.plot(rows, views, tmp_path / "sweep.png", "t")
     assert (tmp_path / "sweep.png").stat().st_size > 10_000
+
+
+def test_named_camera_azimuths_come_from_the_simulator_and_corner2_sits_in_the_excluded_band(sweep):
+    """The named cameras' places on the orbit are read from Meta-World's model, not typed in: corner2 must be the
+    centre of the band the random training views leave out (VIEW_RANGES), or the sweep would mislabel it."""
+    from vidreward.datasets.metaworld_render import VIEW_RANGES
+
+    az = sweep.named_azimuths()
+    assert list(az) == ["corner", "corner3", "corner2"]
+    lo, hi = VIEW_RANGES["azimuth_excluded"]
+    assert abs(az["corner2"] - (lo + hi) / 2) < 1.0
+    assert 30.0 < az["corner"] < 60.0 and lo < az["corner3"] < hi  # corner3 stands beside corner2, corner opposite
 
 
 def test_training_views_are_the_distinct_random_poses_of_the_train_split(sweep, tmp_path):

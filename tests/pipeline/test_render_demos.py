@@ -329,8 +329,12 @@ def test_render_flag_errors(tmp_path):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90, 90))
     with pytest.raises(ValueError, match="--orbit-elevation must be in"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90,), orbit_elevation=10)
-    with pytest.raises(ValueError, match="--orbit-fovy needs --orbit"):
+    with pytest.raises(ValueError, match="^--orbit-fovy needs --orbit"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit_fovy=60)
+    with pytest.raises(ValueError, match="^--orbit-elevation and --orbit-distance need --orbit"):
+        RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit_elevation=-40, orbit_distance=1.5)
+    defaults = RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90,))
+    assert (defaults.orbit_elevation, defaults.orbit_distance) == (-35.0, 1.6)
     with pytest.raises(ValueError, match="--orbit-fovy must be in"):
         RenderConfig(output=tmp_path, tasks=["reach-v3"], orbit=(90,), orbit_fovy=500)
     assert RenderConfig(output=tmp_path, tasks=["reach-v3"], cameras=[], orbit=(90,)).orbit == (90.0,)

@@ -81,8 +81,10 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--orbit", type=azimuths, default=(),
                    help="AZ,AZ,...: also one fixed free camera per azimuth (deg) around the workspace, the same for "
                         "every episode (camera 'orbit<az>'): a viewpoint sweep")  # fmt: skip
-    p.add_argument("--orbit-elevation", type=float, default=-35.0, help="orbit cameras' elevation (deg below horizon)")
-    p.add_argument("--orbit-distance", type=float, default=1.6, help="orbit cameras' distance from the workspace (m)")
+    p.add_argument("--orbit-elevation", type=float, default=None,
+                   help="orbit cameras' elevation (deg below the horizon; -35, corner2's)")  # fmt: skip
+    p.add_argument("--orbit-distance", type=float, default=None,
+                   help="orbit cameras' distance from the workspace (m; 1.6)")  # fmt: skip
     p.add_argument("--orbit-fovy", type=float, default=None, help="orbit cameras' vertical field of view (deg; 45)")
     p.add_argument("--appearance", action="store_true", help="randomise texture tints and lights per pose group")
     p.add_argument("--random-fov", action="store_true",

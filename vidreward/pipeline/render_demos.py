@@ -45,6 +45,9 @@ from vidreward.pipeline.executors import ordered_map
 
 log = logging.getLogger(__name__)
 
+ORBIT_ELEVATION = -35.0  # --orbit cameras' default elevation (deg below the horizon; corner2 looks from about -35)
+ORBIT_DISTANCE = 1.6  # and distance from VIEW_LOOKAT (m; the middle of VIEW_RANGES' distance)
+
 DEFAULT_TASKS = (
     "reach-v3", "push-v3", "drawer-open-v3", "drawer-close-v3", "door-open-v3", "button-press-v3",
     "button-press-topdown-v3",
@@ -99,8 +102,8 @@ class RenderConfig:
     orbit: tuple[float, ...] = ()  # azimuths (deg, free-camera convention): also one fixed free camera per azimuth
     # looking at VIEW_LOOKAT from orbit_elevation / orbit_distance, the same for every episode (``camera``
     # "orbit<az>"): a viewpoint sweep around the workspace, for measuring where a reward stops transferring
-    orbit_elevation: float = -35.0  # deg below the horizon (corner2 looks from about -35)
-    orbit_distance: float = 1.6  # m from the look-at point (the middle of VIEW_RANGES)
+    orbit_elevation: float | None = None  # deg below the horizon; None: ORBIT_ELEVATION (corner2's, about -35)
+    orbit_distance: float | None = None  # m from the look-at point; None: ORBIT_DISTANCE (the middle of VIEW_RANGES)
     orbit_fovy: float | None = None  # deg; None: the free camera's global 45 (the random views' default)
     appearance: bool = False  # randomise texture tints and lights per pose group (APPEARANCE_RANGES)
     random_fov: bool = False  # random and hand views get a random field of view (VIEW_RANGES / HAND_VIEW_RANGES
@@ -161,11 +164,16 @@ class RenderConfig:
         bad = [f"{a:g}" for a in self.orbit if not 0.0 <= a < 360.0]
         if bad or len(set(self.orbit)) != len(self.orbit):
             raise ValueError(f"--orbit takes distinct azimuths in [0, 360) degrees, got {','.join(f'{a:g}' for a in self.orbit)}")
+        given = [f for f, v in (("--orbit-elevation", self.orbit_elevation), ("--orbit-distance", self.orbit_distance),
+                                ("--orbit-fovy", self.orbit_fovy)) if v is not None]
+        if given and not self.orbit:
+            raise ValueError(f"{' and '.join(given)} {'needs' if len(given) == 1 else 'need'} --orbit AZ,... "
+                             "(without orbit cameras it would be ignored)")
+        self.orbit_elevation = ORBIT_ELEVATION if self.orbit_elevation is None else float(self.orbit_elevation)
+        self.orbit_distance = ORBIT_DISTANCE if self.orbit_distance is None else float(self.orbit_distance)
         if not -90.0 < self.orbit_elevation < 0.0 or not 0.1 <= self.orbit_distance <= 5.0:
             raise ValueError("--orbit-elevation must be in (-90, 0) degrees and --orbit-distance in [0.1, 5] m, got "
                              f"{self.orbit_elevation:g} and {self.orbit_distance:g}")
-        if self.orbit_fovy is not None and not self.orbit:
-            raise ValueError("--orbit-fovy needs --orbit AZ,... (without orbit cameras it would be ignored)")
         if self.orbit_fovy is not None and not 1.0 <= self.orbit_fovy <= 170.0:  # View's own bound, named by flag
             raise ValueError(f"--orbit-fovy must be in [1, 170] degrees, got {self.orbit_fovy:g}")
         if self.fps <= 0 or abs(CONTROL_HZ / self.fps - round(CONTROL_HZ / self.fps)) > 1e-6:
