@@ -6,7 +6,8 @@ Both head pairings are trained. The concat heads may score a frame without its g
 gives progress here); relational heads see only frame - goal feature differences, so the goal frame's own random
 brightness and distractor enter every score: on this fixture they order frames less well (about 0.75 at 300 and
 at 600 steps), still far above the pixel distance. Early fusion (the frame and its goal as one image) orders them
-at 0.99."""
+at 0.99. Spatial pairing (the frame's and the goal's feature maps compared location by location) is held to the
+concat bar: its unit-length features per location discount the global brightness, the learned channels the blob."""
 
 import numpy as np
 import pytest
@@ -32,7 +33,7 @@ def moving_object_clip(rng: np.random.Generator, row: int) -> np.ndarray:
     return out
 
 
-@pytest.fixture(scope="module", params=["concat", "relational", "early"])
+@pytest.fixture(scope="module", params=["concat", "relational", "early", "spatial"])
 def result(request, tmp_path_factory):
     root = tmp_path_factory.mktemp(f"learns-{request.param}")
     rng = np.random.default_rng(0)

@@ -206,8 +206,43 @@ def test_relational_pairing_sees_only_the_frame_goal_difference(name):
     assert not torch.allclose(concat.reward_from_features(fs + shift, fg + shift), concat.reward_from_features(fs, fg))
 
 
+@pytest.mark.parametrize("name", ["ranking", "hold_r", "discriminator"])
+def test_spatial_pairing_compares_the_feature_maps_location_by_location(name):
+    torch.manual_seed(0)
+    model = build_model(name, tiny_cfg(pairing="spatial"))
+    assert model.spatial
+    loss, _ = model(tiny_batch())
+    loss.backward()
+    assert torch.isfinite(loss) and model.encoder.convs[0].weight.grad.abs().sum() > 0
+    model.eval()
+    frames = torch.from_numpy(np.random.default_rng(1).integers(0, 255, (5, 16, 16, 3), dtype=np.uint8))
+    fs = model.encode(frames)
+    c = 2 * model.cfg.encoder.channels  # two maps of c channels, 8x8 and 4x4 locations, unit length per location
+    assert fs.shape == (5, c * (64 + 16))
+    torch.testing.assert_close(fs[:, : c * 64].view(5, c, 64).norm(dim=1), torch.ones(5, 64))
+    fg = fs.flip(0)
+    # The same rearrangement of locations in the frame and the goal (where on screen) leaves the reward alone...
+    perm = torch.cat([torch.randperm(64), 64 + torch.randperm(16)])
+    idx = torch.cat([torch.arange(c)[:, None] * 64 + perm[None, :64], c * 64 + torch.arange(c)[:, None] * 16 + perm[None, 64:] - 64], 1)
+    moved = lambda f: f.view(5, -1)[:, torch.cat([idx[:, :64].flatten(), idx[:, 64:].flatten()])]  # noqa: E731
+    torch.testing.assert_close(model.reward_from_features(moved(fs), moved(fg)), model.reward_from_features(fs, fg))
+    # ...every goal against itself is the same zero difference, so the same value...
+    at_goal = model.reward_from_features(fg, fg)
+    torch.testing.assert_close(at_goal, at_goal[:1].expand(5))
+    # ...and a frame's reward depends on its goal.
+    assert not torch.allclose(model.reward_from_features(fs, fg), model.reward_from_features(fs, fs.roll(1, 0)))
+
+
+def test_spatial_pairing_needs_the_conv_encoder_and_leaves_hold_c_per_frame():
+    with pytest.raises(ValueError, match="--pairing spatial needs --encoder conv"):
+        ModelConfig(encoder=EncoderConfig(kind="efficientnet_lite0"), pairing="spatial")
+    for name in ("hold_c", "ranking_goalfree"):
+        model = build_model(name, tiny_cfg(pairing="spatial"))
+        assert not model.spatial and model.encode(torch.zeros(2, 16, 16, 3, dtype=torch.uint8)).shape == (2, 16)
+
+
 def test_unknown_pairing_is_refused():
-    with pytest.raises(ValueError, match="pairing must be one of concat, relational, early, early_concat"):
+    with pytest.raises(ValueError, match="pairing must be one of concat, relational, early, early_concat, spatial"):
         tiny_cfg(pairing="film")
     with pytest.raises(ValueError, match="--pairing early needs --encoder conv"):
         ModelConfig(encoder=EncoderConfig(kind="efficientnet_lite0"), pairing="early")

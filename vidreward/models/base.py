@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from vidreward.models.encoder import EncoderConfig, Preprocess, build_encoder
@@ -37,12 +38,15 @@ class ModelConfig:
     anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
     pairing: str = "concat"  # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
     # | early (the frame and its goal stacked as one 6-channel image into the conv encoder) | early_concat (both)
+    # | spatial (per-location differences of the conv encoder's feature maps, averaged over the image: LPIPS-like)
 
     def __post_init__(self) -> None:
         if self.pairing not in PAIRINGS:
             raise ValueError(f"pairing must be one of {', '.join(PAIRINGS)}, got {self.pairing!r}")
         if self.pairing.startswith("early") and self.encoder.kind != "conv":
             raise ValueError(f"--pairing {self.pairing} needs --encoder conv (a pretrained {self.encoder.kind} trunk takes 3-channel frames)")
+        if self.pairing == "spatial" and self.encoder.kind != "conv":
+            raise ValueError(f"--pairing spatial needs --encoder conv (it compares the conv encoder's feature maps, not {self.encoder.kind}'s)")
 
     def to_dict(self) -> dict:
         d = asdict(replace(self, encoder=replace(self.encoder, weights=None)))
@@ -73,6 +77,8 @@ class RewardModel(nn.Module):
         # Early fusion: "features" are the frame's pixels, and the encoder sees a frame and its goal together
         # (``pair``); only the goal-conditioned heads do it, HOLD-C keeps a per-frame encoder.
         self.early = cfg.pairing.startswith("early") and self.pairs_goal and cfg.goal_conditioned
+        # Spatial pairing: "features" are the frame's feature maps, compared with the goal's location by location.
+        self.spatial = cfg.pairing == "spatial" and self.pairs_goal and cfg.goal_conditioned
         self.encoder = build_encoder(cfg.encoder, in_channels=6 if self.early else 3)
         # early_concat: a second, per-frame encoder whose features are paired by concatenation beside the pair's
         self.frame_encoder = build_encoder(cfg.encoder) if self.early and cfg.pairing == "early_concat" else None
@@ -88,6 +94,11 @@ class RewardModel(nn.Module):
                 return img.flatten(1)
             f = self._conv(self.frame_encoder, self.pre.normalise(img, augment))
             return torch.cat([img.flatten(1), f], dim=1)  # early_concat: pixels, then f(s)
+        if self.spatial:  # unit-length feature vector per location of each map, flattened and concatenated
+            x = self.pre(frames, augment)
+            with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
+                maps = self.encoder.maps(x)
+            return torch.cat([F.normalize(m.float(), dim=1).flatten(1) for m in maps], dim=1)
         if self.encoder.frozen:
             feats = self.feature_cache.get(frames, self.trunk_features) if self.feature_cache is not None else None
             return self.encoder.head(feats if feats is not None else self.trunk_features(frames))
@@ -123,6 +134,8 @@ class RewardModel(nn.Module):
         ``early_concat`` feeds the head both: the pair's encoding and ``concat``'s per-frame features from a second
         encoder, for goals that are not pixel-aligned with the frame (another camera, another episode's view).
         """
+        if self.spatial:
+            return spatial_pair(fs, fg, 2 * self.cfg.encoder.channels)
         if not self.early:
             return pair_features(fs, fg, self.cfg.pairing)
         s, lead = self.cfg.encoder.resolution, fs.shape[:-1]
@@ -148,12 +161,34 @@ class RewardModel(nn.Module):
         return self.reward_from_features(fs, fg)
 
 
-PAIRINGS = ("concat", "relational", "early", "early_concat")
+PAIRINGS = ("concat", "relational", "early", "early_concat", "spatial")
 
 
 def pair_dim(cfg: ModelConfig) -> int:
     """Input size of a goal-conditioned head."""
+    if cfg.pairing == "spatial":  # one squared difference per channel of the two maps (ConvEncoder.maps)
+        return 2 * 2 * cfg.encoder.channels
     return {"concat": 3, "relational": 2, "early": 1, "early_concat": 4}[cfg.pairing] * cfg.encoder.feature_dim
+
+
+def spatial_pair(fs: torch.Tensor, fg: torch.Tensor, channels: int, sizes: tuple[int, ...] = (64, 16)) -> torch.Tensor:
+    """``--pairing spatial``: frame and goal feature maps (flattened (C, H, W), unit length per location, maps of
+    ``sizes`` locations one after another) -> per channel, the squared difference averaged over locations (times C),
+    (..., C *
+    len(sizes)). The comparison is the pixel baseline's, location by location and then summed over the image, in a
+    learned feature space: it never sees a frame or a goal alone (what a camera or a scene looks like), and, being
+    averaged over locations, not where on screen a difference is either, only which features differ and how much.
+    So d(g, g) = 0 for every goal; goals from another camera (cross-view) are not pixel-aligned and get no meaning."""
+    out, start = [], 0
+    for n in sizes:
+        end = start + channels * n
+        a = fs[..., start:end].unflatten(-1, (channels, n))
+        b = fg[..., start:end].unflatten(-1, (channels, n))
+        out.append(((a - b) ** 2).mean(-1) * channels)  # x C: a channel's typical value about 1, not 1 / C
+        start = end
+    if start != fs.shape[-1]:
+        raise ValueError(f"spatial features of {fs.shape[-1]} values do not hold maps of {sizes} x {channels}")
+    return torch.cat(out, dim=-1)
 
 
 def pair_features(fs: torch.Tensor, fg: torch.Tensor, pairing: str = "concat") -> torch.Tensor:

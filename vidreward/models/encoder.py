@@ -158,6 +158,13 @@ class ConvEncoder(nn.Module):
         self.proj = nn.Sequential(nn.Flatten(), nn.Linear(2 * c * 16, cfg.feature_dim), nn.LayerNorm(cfg.feature_dim))
         self.frozen = False
 
+    def maps(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """The last two feature maps, pooled to 8x8 and 4x4 (at 64x64 input their own sizes): (B, 2c, 8, 8) and
+        (B, 2c, 4, 4), for comparing a frame with its goal location by location (``--pairing spatial``)."""
+        x = x.contiguous(memory_format=torch.channels_last)
+        mid = self.convs[:6](x)
+        return [F.adaptive_avg_pool2d(mid, 8), self.convs[6:](mid)]
+
     def trunk(self, x: torch.Tensor) -> torch.Tensor:
         # Channels-last is oneDNN's own layout: no reorder around each convolution (training 1.13x faster on this
         # CPU, docs/BENCHMARKS.md "Training speed"); flatten(1) reads (C, H, W) order, so weights are unchanged.
