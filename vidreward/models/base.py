@@ -117,10 +117,33 @@ class RewardModel(nn.Module):
 
     def encode_batch(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         """Encode a batch's frames (G, K, F) and goals (G, F) in one pass, augmented when training."""
+        if self.spatial:
+            fs, fg, _ = self.encode_aligned(batch)
+            return fs, fg
         g, k = batch["frames"].shape[:2]
         flat = torch.cat([batch["frames"].flatten(0, 1), batch["goal"]])
         feats = self.encode(flat, augment=self.training)
         return feats[: g * k].view(g, k, -1), feats[g * k :]
+
+    def encode_aligned(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """``--pairing spatial``: frames (G, K, F), goals (G, F) and, where the batch has them, start frames (G, F),
+        with one augmentation draw per partner pair of groups (``2m``, ``2m + 1``): every image a head compares
+        (a frame and its goal, a later frame as HOLD-R's goal, the start frame, the partner's counterfactual frames)
+        stays pixel-aligned, as one camera's frames are in RL, and alignment cannot tell a true goal's clip from its
+        partner's."""
+        frames = batch["frames"]
+        g, k = frames.shape[:2]
+        parts = [frames, batch["goal"][:, None]] + ([batch["start"][:, None]] if "start" in batch else [])
+        stack = torch.cat(parts, 1)  # (G, n, H, W, 3)
+        n = stack.shape[1]
+        x = self.pre.resize(stack.flatten(0, 1))  # (G n, 3, S, S) in [0, 1]
+        s = x.shape[-1]
+        shared = 2 * n if g % 2 == 0 else g * n  # images per draw: a partner pair (else the whole batch)
+        x = self.pre.normalise(x.reshape(-1, 3 * shared, s, s), augment=self.training).reshape(g * n, 3, s, s)
+        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
+            maps = self.encoder.maps(x)
+        feats = torch.cat([F.normalize(m.float(), dim=1).flatten(1) for m in maps], dim=1).view(g, n, -1)
+        return feats[:, :k], feats[:, k], (feats[:, k + 1] if n > k + 1 else None)
 
     def pair(self, fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
         """A goal-conditioned head's input for frame features ``fs`` and goal features ``fg`` (..., F).

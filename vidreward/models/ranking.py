@@ -36,7 +36,10 @@ class Ranking(RewardModel):
         return self.head(x).squeeze(-1)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        fs, fg = self.encode_batch(batch)  # (G, K, F), (G, F)
+        if self.spatial:  # the start frame shares its clip's augmentation draw (RewardModel.encode_aligned)
+            fs, fg, f0 = self.encode_aligned(batch)
+        else:
+            fs, fg = self.encode_batch(batch)  # (G, K, F), (G, F)
         g, k, _ = fs.shape
         u = self.utility(fs, fg[:, None].expand(-1, k, -1) if self.needs_goal else None)  # (G, K)
         t = batch["times"]
@@ -50,7 +53,8 @@ class Ranking(RewardModel):
         acc = (((diff > 0).float() == later).float() * mask).sum() / mask.sum().clamp(min=1)
         metrics = {"pair_acc": acc.detach()}
         if "start" in batch and self.cfg.anchor_weight > 0:  # u(s_0, g) = 0
-            f0 = self.encode(batch["start"], augment=self.training)
+            if not self.spatial:
+                f0 = self.encode(batch["start"], augment=self.training)
             u0 = self.utility(f0, fg if self.needs_goal else None)
             anchor = (u0**2).mean()
             loss = loss + self.cfg.anchor_weight * anchor
