@@ -233,25 +233,34 @@ def test_spatial_pairing_compares_the_feature_maps_location_by_location(name):
     assert not torch.allclose(model.reward_from_features(fs, fg), model.reward_from_features(fs, fs.roll(1, 0)))
 
 
-def test_spatial_pairing_augments_a_partner_pair_of_clips_with_one_draw():
+@pytest.mark.parametrize("pairing,shared", [("spatial", False), ("concat", True), ("relational", True)])
+def test_a_partner_pair_of_clips_is_augmented_with_one_draw(pairing, shared):
     """Training augmentation (crop, shift, colour) must not misalign a frame and its goal, nor let alignment tell
-    the goal's clip from its partner's: with every frame a copy of goal 0, every pair in groups 0 and 1 is exactly
-    zero after augmentation, while groups 2 and 3 (another partner pair, another draw) differ from them."""
+    the goal's clip from its partner's (``--pairing spatial``, or ``--shared-draw``): with every image a copy of
+    goal 0, groups 0 and 1 (a partner pair) encode every frame, goal and start frame alike after augmentation, while
+    groups 2 and 3 (another pair, another draw) differ from them."""
     torch.manual_seed(0)
-    cfg = ModelConfig(encoder=EncoderConfig(resolution=16, feature_dim=16, channels=8), hidden=32, pairing="spatial")
-    model = build_model("ranking", cfg).train()
+    enc = EncoderConfig(resolution=16, feature_dim=16, channels=8, shared_draw=shared)
+    model = build_model("ranking", ModelConfig(encoder=enc, hidden=32, pairing=pairing)).train()
+    assert model.aligned
     batch = tiny_batch()
     batch["frames"] = batch["frames"][:1, :1].expand(4, 4, -1, -1, -1).clone()
     batch["goal"] = batch["frames"][:, 0].clone()
     batch["start"] = batch["goal"].clone()
     fs, fg, f0 = model.encode_aligned(batch)
     assert fs.shape[:2] == (4, 4) and f0 is not None
-    zero = torch.zeros(4, 4 * cfg.encoder.channels)
-    for g, partner in ((0, 1), (1, 0)):
-        torch.testing.assert_close(model.pair(fs[g], fg[g].expand(4, -1)), zero)
-        torch.testing.assert_close(model.pair(fs[partner], fg[g].expand(4, -1)), zero)
-        torch.testing.assert_close(model.pair(f0[g], fg[g]), zero[0])
-    assert model.pair(fs[2], fg[0].expand(4, -1)).abs().sum() > 0  # another draw: augmentation is on
+    for g in (0, 1):
+        torch.testing.assert_close(fs[g], fg[0].expand(4, -1))
+        torch.testing.assert_close(f0[g], fg[0])
+    assert (fs[2] - fg[0]).abs().sum() > 1e-3  # another draw: augmentation is on
+    loss, _ = model(batch)
+    assert torch.isfinite(loss)
+
+
+def test_shared_draw_is_off_by_default_and_not_for_per_frame_models():
+    assert not build_model("ranking", tiny_cfg()).aligned
+    shared = ModelConfig(encoder=EncoderConfig(resolution=16, feature_dim=16, channels=8, shared_draw=True), hidden=32)
+    assert not build_model("hold_c", shared).aligned and not build_model("ranking_goalfree", shared).aligned
 
 
 def test_spatial_pairing_needs_the_conv_encoder_and_leaves_hold_c_per_frame():

@@ -80,6 +80,9 @@ class RewardModel(nn.Module):
         # Spatial pairing: "features" are the frame's feature maps, compared with the goal's location by location.
         self.spatial = cfg.pairing == "spatial" and self.pairs_goal and cfg.goal_conditioned
         self.encoder = build_encoder(cfg.encoder, in_channels=6 if self.early else 3)
+        # Training batches augmented with one draw per partner pair of clips (``encode_aligned``)
+        self.aligned = self.spatial or (cfg.encoder.shared_draw and self.pairs_goal and cfg.goal_conditioned
+                                        and not self.early and not self.encoder.frozen)  # fmt: skip
         # early_concat: a second, per-frame encoder whose features are paired by concatenation beside the pair's
         self.frame_encoder = build_encoder(cfg.encoder) if self.early and cfg.pairing == "early_concat" else None
         self.feature_cache = None  # a FeatureCache of the frozen trunk's features (attach_feature_cache)
@@ -117,7 +120,7 @@ class RewardModel(nn.Module):
 
     def encode_batch(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         """Encode a batch's frames (G, K, F) and goals (G, F) in one pass, augmented when training."""
-        if self.spatial:
+        if self.aligned:
             fs, fg, _ = self.encode_aligned(batch)
             return fs, fg
         g, k = batch["frames"].shape[:2]
@@ -126,7 +129,8 @@ class RewardModel(nn.Module):
         return feats[: g * k].view(g, k, -1), feats[g * k :]
 
     def encode_aligned(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        """``--pairing spatial``: frames (G, K, F), goals (G, F) and, where the batch has them, start frames (G, F),
+        """``--pairing spatial`` or ``--shared-draw``: frames (G, K, F), goals (G, F) and, where the batch has them,
+        start frames (G, F),
         with one augmentation draw per partner pair of groups (``2m``, ``2m + 1``): every image a head compares
         (a frame and its goal, a later frame as HOLD-R's goal, the start frame, the partner's counterfactual frames)
         stays pixel-aligned, as one camera's frames are in RL, and alignment cannot tell a true goal's clip from its
@@ -140,9 +144,12 @@ class RewardModel(nn.Module):
         s = x.shape[-1]
         shared = 2 * n if g % 2 == 0 else g * n  # images per draw: a partner pair (else the whole batch)
         x = self.pre.normalise(x.reshape(-1, 3 * shared, s, s), augment=self.training).reshape(g * n, 3, s, s)
-        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
-            maps = self.encoder.maps(x)
-        feats = torch.cat([F.normalize(m.float(), dim=1).flatten(1) for m in maps], dim=1).view(g, n, -1)
+        if self.spatial:
+            with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
+                maps = self.encoder.maps(x)
+            feats = torch.cat([F.normalize(m.float(), dim=1).flatten(1) for m in maps], dim=1).view(g, n, -1)
+        else:
+            feats = self._conv(self.encoder, x).view(g, n, -1)
         return feats[:, :k], feats[:, k], (feats[:, k + 1] if n > k + 1 else None)
 
     def pair(self, fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:

@@ -41,6 +41,8 @@ class EncoderConfig:
     color_jitter: float = 0.2  # max relative brightness / contrast / saturation change, and per-channel gain / 2
     rotate: float = 0.0  # max in-plane rotation in degrees, drawn per frame (--rotate; 180: any orientation)
     hflip: float = 0.0  # probability of a left-right mirror per augmented image (--hflip; stacked images together)
+    shared_draw: bool = False  # one augmentation draw per partner pair of clips, not per image (--shared-draw;
+    # always on with --pairing spatial): a frame, its goal and its start frame stay pixel-aligned as in RL
     # The trunk's weights in memory, in its own names: a trained checkpoint's, so that loading it needs neither
     # the original weights file nor its path (``load_checkpoint``). Never saved in a config.
     weights: dict | None = field(default=None, repr=False, compare=False)

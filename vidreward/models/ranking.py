@@ -36,7 +36,7 @@ class Ranking(RewardModel):
         return self.head(x).squeeze(-1)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        if self.spatial:  # the start frame shares its clip's augmentation draw (RewardModel.encode_aligned)
+        if self.aligned:  # the start frame shares its clip's augmentation draw (RewardModel.encode_aligned)
             fs, fg, f0 = self.encode_aligned(batch)
         else:
             fs, fg = self.encode_batch(batch)  # (G, K, F), (G, F)
@@ -53,7 +53,7 @@ class Ranking(RewardModel):
         acc = (((diff > 0).float() == later).float() * mask).sum() / mask.sum().clamp(min=1)
         metrics = {"pair_acc": acc.detach()}
         if "start" in batch and self.cfg.anchor_weight > 0:  # u(s_0, g) = 0
-            if not self.spatial:
+            if not self.aligned:
                 f0 = self.encode(batch["start"], augment=self.training)
             u0 = self.utility(f0, fg if self.needs_goal else None)
             anchor = (u0**2).mean()

@@ -83,6 +83,7 @@ class TrainConfig:
     augment: bool = True
     rotate: float = 0.0  # max in-plane rotation (degrees) of the training augmentation; 0: none
     hflip: float = 0.0  # probability of a left-right mirror per training image; 0: none
+    shared_draw: bool = False  # one augmentation draw per partner pair of clips (frames, goals, start frames)
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
     pairing: str = "concat"  # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
@@ -136,7 +137,8 @@ class TrainConfig:
     def model_config(self, model: str | None = None) -> ModelConfig:
         """The model config ``model`` trains with (its ``--model-pairing`` override, else ``--pairing``)."""
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
-                            augment=self.augment, finetune=self.finetune, rotate=self.rotate, hflip=self.hflip)  # fmt: skip
+                            augment=self.augment, finetune=self.finetune, rotate=self.rotate, hflip=self.hflip,
+                            shared_draw=self.shared_draw)  # fmt: skip
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
         pairing = self.model_pairing.get(model, self.pairing)
         try:

@@ -62,12 +62,16 @@ def _train(p):
     p.add_argument("--hflip", type=float, default=d["hflip"].default, metavar="P",
                    help="training augmentation: mirror each image left-right with probability P (0: off); a frame "
                         "and its goal are mirrored independently, so features cannot keep which way things move on screen")  # fmt: skip
+    p.add_argument("--shared-draw", action="store_true",
+                   help="training augmentation: one crop/shift/colour draw per partner pair of clips (their frames, goals "
+                        "and start frames), so a frame and its goal stay pixel-aligned as in RL (always on with --pairing spatial)")  # fmt: skip
     p.add_argument("--cross-view-prob", type=float, default=0.5,
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
     p.add_argument("--pairing", default=d["pairing"].default, choices=list(PAIRINGS),
                    help="how goal-conditioned heads see a frame and its goal: concat [f(s), f(g), f(s)f(g)] (default) or "
                         "relational [f(s)-f(g), |f(s)-f(g)|] (the head never sees either alone) or early (frame and goal stacked as "
-                        "one 6-channel image into the conv encoder; HOLD-C keeps its per-frame encoder)")  # fmt: skip
+                        "one 6-channel image into the conv encoder; HOLD-C keeps its per-frame encoder) or spatial (their "
+                        "feature maps compared location by location)")  # fmt: skip
     p.add_argument("--model-pairing", type=_model_pairing, default={}, metavar="MODEL=PAIRING,...",
                    help=f"per-model overrides of --pairing ({'|'.join(PAIRINGS)}), e.g. hold_r=early_concat")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
@@ -98,7 +102,8 @@ def _train(p):
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
-            augment=not a.no_augment, rotate=a.rotate, hflip=a.hflip, cross_view_prob=a.cross_view_prob, pairing=a.pairing,
+            augment=not a.no_augment, rotate=a.rotate, hflip=a.hflip, shared_draw=a.shared_draw,
+            cross_view_prob=a.cross_view_prob, pairing=a.pairing,
             model_pairing=a.model_pairing, alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
             force=a.force, threads=a.threads, jobs=a.jobs, precision=a.precision,
