@@ -130,8 +130,8 @@ class RewardModel(nn.Module):
 
     def encode_aligned(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """``--pairing spatial`` or ``--shared-draw``: frames (G, K, F), goals (G, F) and, where the batch has them,
-        start frames (G, F),
-        with one augmentation draw per partner pair of groups (``2m``, ``2m + 1``): every image a head compares
+        start frames (G, F), with one augmentation draw per partner pair of groups (``2m``, ``2m + 1``): every image a
+        head compares
         (a frame and its goal, a later frame as HOLD-R's goal, the start frame, the partner's counterfactual frames)
         stays pixel-aligned, as one camera's frames are in RL, and alignment cannot tell a true goal's clip from its
         partner's."""
@@ -204,11 +204,10 @@ def pair_dim(cfg: ModelConfig) -> int:
 def spatial_pair(fs: torch.Tensor, fg: torch.Tensor, channels: int, sizes: tuple[int, ...] = (64, 16)) -> torch.Tensor:
     """``--pairing spatial``: frame and goal feature maps (flattened (C, H, W), unit length per location, maps of
     ``sizes`` locations one after another) -> per channel, the squared difference averaged over locations (times C),
-    (..., C *
-    len(sizes)). The comparison is the pixel baseline's, location by location and then summed over the image, in a
+    (..., C * len(sizes)). The comparison is the pixel baseline's, location by location and then summed over the image, in a
     learned feature space: it never sees a frame or a goal alone (what a camera or a scene looks like), and, being
     averaged over locations, not where on screen a difference is either, only which features differ and how much.
-    So d(g, g) = 0 for every goal; goals from another camera (cross-view) are not pixel-aligned and get no meaning."""
+    So the head's input at s = g is 0 for every goal; goals from another camera (cross-view) are not pixel-aligned and get no meaning."""
     out, start = [], 0
     for n in sizes:
         end = start + channels * n
