@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from vidreward.models.encoder import EncoderConfig, Preprocess, build_encoder
+from vidreward.models.encoder import MAP_SIDES, EncoderConfig, Preprocess, build_encoder
 
 
 @dataclass
@@ -97,15 +97,19 @@ class RewardModel(nn.Module):
                 return img.flatten(1)
             f = self._conv(self.frame_encoder, self.pre.normalise(img, augment))
             return torch.cat([img.flatten(1), f], dim=1)  # early_concat: pixels, then f(s)
-        if self.spatial:  # unit-length feature vector per location of each map, flattened and concatenated
-            x = self.pre(frames, augment)
-            with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
-                maps = self.encoder.maps(x)
-            return torch.cat([F.normalize(m.float(), dim=1).flatten(1) for m in maps], dim=1)
+        if self.spatial:
+            return self._spatial_features(self.pre(frames, augment))
         if self.encoder.frozen:
             feats = self.feature_cache.get(frames, self.trunk_features) if self.feature_cache is not None else None
             return self.encoder.head(feats if feats is not None else self.trunk_features(frames))
         return self._conv(self.encoder, self.pre(frames, augment))
+
+    def _spatial_features(self, x: torch.Tensor) -> torch.Tensor:
+        """``--pairing spatial``'s features of normalised images (B, 3, S, S): the encoder's feature maps with a
+        unit-length vector per location, flattened and concatenated (B, 2c * sum of MAP_SIDES squared)."""
+        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
+            maps = self.encoder.maps(x)
+        return torch.cat([F.normalize(m.float(), dim=1).flatten(1) for m in maps], dim=1)
 
     def _conv(self, encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
         """A trained encoder's forward, under bfloat16 autocast while training with ``train_bf16``; heads and
@@ -131,10 +135,9 @@ class RewardModel(nn.Module):
     def encode_aligned(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """``--pairing spatial`` or ``--shared-draw``: frames (G, K, F), goals (G, F) and, where the batch has them,
         start frames (G, F), with one augmentation draw per partner pair of groups (``2m``, ``2m + 1``): every image a
-        head compares
-        (a frame and its goal, a later frame as HOLD-R's goal, the start frame, the partner's counterfactual frames)
-        stays pixel-aligned, as one camera's frames are in RL, and alignment cannot tell a true goal's clip from its
-        partner's."""
+        head compares (a frame and its goal, a later frame as HOLD-R's goal, the start frame, the partner's
+        counterfactual frames) stays pixel-aligned, as one camera's frames are in RL, and alignment cannot tell a
+        true goal's clip from its partner's."""
         frames = batch["frames"]
         g, k = frames.shape[:2]
         parts = [frames, batch["goal"][:, None]] + ([batch["start"][:, None]] if "start" in batch else [])
@@ -144,12 +147,7 @@ class RewardModel(nn.Module):
         s = x.shape[-1]
         shared = 2 * n if g % 2 == 0 else g * n  # images per draw: a partner pair (else the whole batch)
         x = self.pre.normalise(x.reshape(-1, 3 * shared, s, s), augment=self.training).reshape(g * n, 3, s, s)
-        if self.spatial:
-            with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.training and self.train_bf16):
-                maps = self.encoder.maps(x)
-            feats = torch.cat([F.normalize(m.float(), dim=1).flatten(1) for m in maps], dim=1).view(g, n, -1)
-        else:
-            feats = self._conv(self.encoder, x).view(g, n, -1)
+        feats = (self._spatial_features(x) if self.spatial else self._conv(self.encoder, x)).view(g, n, -1)
         return feats[:, :k], feats[:, k], (feats[:, k + 1] if n > k + 1 else None)
 
     def pair(self, fs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:
@@ -196,19 +194,21 @@ PAIRINGS = ("concat", "relational", "early", "early_concat", "spatial")
 
 def pair_dim(cfg: ModelConfig) -> int:
     """Input size of a goal-conditioned head."""
-    if cfg.pairing == "spatial":  # one squared difference per channel of the two maps (ConvEncoder.maps)
-        return 2 * 2 * cfg.encoder.channels
+    if cfg.pairing == "spatial":  # one squared difference per channel of each map (ConvEncoder.maps: 2c channels)
+        return len(MAP_SIDES) * 2 * cfg.encoder.channels
     return {"concat": 3, "relational": 2, "early": 1, "early_concat": 4}[cfg.pairing] * cfg.encoder.feature_dim
 
 
-def spatial_pair(fs: torch.Tensor, fg: torch.Tensor, channels: int, sizes: tuple[int, ...] = (64, 16)) -> torch.Tensor:
-    """``--pairing spatial``: frame and goal feature maps (flattened (C, H, W), unit length per location, maps of
-    ``sizes`` locations one after another) -> per channel, the squared difference averaged over locations (times C),
-    (..., C * len(sizes)). The comparison is the pixel baseline's, location by location and then summed over the image, in a
-    learned feature space: it never sees a frame or a goal alone (what a camera or a scene looks like), and, being
-    averaged over locations, not where on screen a difference is either, only which features differ and how much.
-    So the head's input at s = g is 0 for every goal; goals from another camera (cross-view) are not pixel-aligned and get no meaning."""
+def spatial_pair(fs: torch.Tensor, fg: torch.Tensor, channels: int) -> torch.Tensor:
+    """``--pairing spatial``: frame and goal feature maps (flattened (C, H, W), unit length per location, the maps
+    of ``MAP_SIDES`` one after another) -> per channel, the squared difference averaged over locations (times C),
+    (..., C * len(MAP_SIDES)). The comparison is the pixel baseline's, location by location and then summed over
+    the image, in a learned feature space: it never sees a frame or a goal alone (what a camera or a scene looks
+    like), and, being averaged over locations, not where on screen a difference is either, only which features
+    differ and how much. So the head's input at s = g is 0 for every goal; goals from another camera (cross-view)
+    are not pixel-aligned and get no meaning."""
     out, start = [], 0
+    sizes = [side * side for side in MAP_SIDES]
     for n in sizes:
         end = start + channels * n
         a = fs[..., start:end].unflatten(-1, (channels, n))

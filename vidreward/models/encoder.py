@@ -65,6 +65,9 @@ class EncoderConfig:
             raise ValueError(f"pretrained weights file not found: {self.pretrained_path}")
 
 
+# Sides of the two feature maps ``ConvEncoder.maps`` returns (and ``--pairing spatial`` compares): 8x8, 4x4.
+MAP_SIDES = (8, 4)
+
 ENCODERS = ("conv", "efficientnet_lite0", "resnet18", "resnet50", "r3m", "dinov2")
 
 
@@ -161,11 +164,13 @@ class ConvEncoder(nn.Module):
         self.frozen = False
 
     def maps(self, x: torch.Tensor) -> list[torch.Tensor]:
-        """The last two feature maps, pooled to 8x8 and 4x4 (at 64x64 input their own sizes): (B, 2c, 8, 8) and
-        (B, 2c, 4, 4), for comparing a frame with its goal location by location (``--pairing spatial``)."""
+        """The last two feature maps, pooled to ``MAP_SIDES`` (8x8 and 4x4, at 64x64 input their own sizes):
+        (B, 2c, 8, 8) and (B, 2c, 4, 4), for comparing a frame with its goal location by location (``--pairing
+        spatial``)."""
         x = x.contiguous(memory_format=torch.channels_last)
         mid = self.convs[:6](x)
-        return [F.adaptive_avg_pool2d(mid, 8), self.convs[6:](mid)]
+        last = self.convs[6:8](mid)  # the fourth convolution and its ReLU, before the trunk's own 4x4 pool
+        return [F.adaptive_avg_pool2d(m, side) for m, side in zip((mid, last), MAP_SIDES)]
 
     def trunk(self, x: torch.Tensor) -> torch.Tensor:
         # Channels-last is oneDNN's own layout: no reorder around each convolution (training 1.13x faster on this
