@@ -95,6 +95,25 @@ def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, ca
     assert "--model-steps ranking: not trained in this run (--models hold_r); ignored" in caplog.text
 
 
+def test_shared_draw_and_spatial_pairing_refuse_or_flag_flags_they_cannot_use(tmp_path, caplog):
+    """--shared-draw is refused where there is no draw to share (no augmentation, a frozen trunk) or one already
+    (early fusion), before any folder is made; spatial pairing with cross-view goals trains, with a warning."""
+    base = dict(shards=tmp_path / "shards", **TINY)
+    with pytest.raises(ValueError, match="^--shared-draw with --pairing early: early fusion already"):
+        TrainConfig(output=tmp_path / "a", shared_draw=True, pairing="early", **base)
+    for kw in (dict(augment=False), dict(encoder="efficientnet_lite0")):
+        with pytest.raises(ValueError, match=r"^--shared-draw needs training augmentation \(off with --no-augment"):
+            run_train(TrainConfig(output=tmp_path / "b", models=["hold_r"], shared_draw=True, **kw, **base))
+        assert not (tmp_path / "b").exists()
+    with caplog.at_level("WARNING"):
+        TrainConfig(output=tmp_path / "c", model_pairing={"hold_r": "spatial"}, **base)
+    assert "--pairing spatial compares pixel-aligned images; --cross-view-prob 0.5 gives it goals" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        TrainConfig(output=tmp_path / "d", pairing="spatial", cross_view_prob=0.0, **base)
+    assert "cross-view-prob" not in caplog.text
+
+
 def test_model_pairing_gives_one_model_its_own_pairing(shards, tmp_path, capsys):
     """--model-pairing hold_r=early_concat: HOLD-R trains early-fused, the others with --pairing, each as a run of
     that pairing alone would train it, and the saved configs (what eval and RL load) say so."""

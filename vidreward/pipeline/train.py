@@ -126,6 +126,12 @@ class TrainConfig:
             raise ValueError(f"--jobs must be positive, got {self.jobs}")
         if not 0.0 <= self.cross_view_prob <= 1.0:
             raise ValueError(f"--cross-view-prob must be in [0, 1], got {self.cross_view_prob}")
+        if self.shared_draw and self.pairing.startswith("early"):
+            raise ValueError(f"--shared-draw with --pairing {self.pairing}: early fusion already augments each frame "
+                             "with its goal in one draw")  # fmt: skip
+        if self.cross_view_prob > 0 and "spatial" in {self.pairing, *self.model_pairing.values()}:
+            log.warning("--pairing spatial compares pixel-aligned images; --cross-view-prob %g gives it goals from "
+                        "another camera (use --cross-view-prob 0)", self.cross_view_prob)
         if self.precision not in PRECISIONS:
             raise ValueError(f"--precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.precision == "auto":
@@ -140,6 +146,9 @@ class TrainConfig:
                             augment=self.augment, finetune=self.finetune, rotate=self.rotate, hflip=self.hflip,
                             shared_draw=self.shared_draw)  # fmt: skip
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
+        if self.shared_draw and not enc.augment:
+            raise ValueError("--shared-draw needs training augmentation (off with --no-augment and for a frozen "
+                             "pretrained encoder)")  # fmt: skip
         pairing = self.model_pairing.get(model, self.pairing)
         try:
             return ModelConfig(encoder=enc, pairing=pairing)
