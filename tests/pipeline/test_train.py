@@ -142,6 +142,37 @@ def test_model_pairing_gives_one_model_its_own_pairing(shards, tmp_path, capsys)
     assert not (tmp_path / "lite").exists()
 
 
+def test_shared_draw_for_named_models_only(shards, tmp_path, caplog):
+    """--shared-draw hold_r: HOLD-R trains with one draw per partner pair of clips, exactly as a run with the shared
+    draw for every model trains it, and the ranking model with per-image draws; the saved configs say so."""
+    from vidreward.pipeline.cli import build_parser
+
+    root, _ = shards
+    base = dict(shards=root, steps=4, val_every=2, **TINY)
+    run_train(TrainConfig(output=tmp_path / "named", models=["ranking", "hold_r"], shared_draw=["hold_r"], **base))
+    run_train(TrainConfig(output=tmp_path / "all", models=["hold_r"], shared_draw=True, **base))
+    run_train(TrainConfig(output=tmp_path / "none", models=["hold_r"], **base))
+    drawn = lambda run, m: yaml.safe_load((tmp_path / run / m / "config.yaml").read_text())["model_config"]["encoder"]["shared_draw"]
+    assert drawn("named", "hold_r") is True and drawn("named", "ranking") is False
+    assert load_reward(tmp_path / "named" / "hold_r").model.aligned and not load_reward(tmp_path / "named" / "ranking").model.aligned
+    loss = lambda run: [float(r["train/loss"]) for r in rows(tmp_path / run / "hold_r" / "metrics.csv")]
+    assert loss("named") == pytest.approx(loss("all"), rel=1e-5) and loss("named") != pytest.approx(loss("none"), rel=1e-5)
+    with pytest.raises(ValueError, match="^--shared-draw names hold;"):
+        TrainConfig(shards=root, output=tmp_path / "x", shared_draw=["hold"])
+    with pytest.raises(ValueError, match="^--shared-draw with --pairing early: early fusion"):  # a model's own pairing
+        TrainConfig(shards=root, output=tmp_path / "x", shared_draw=["hold_r"], model_pairing={"hold_r": "early"})
+    TrainConfig(shards=root, output=tmp_path / "x", shared_draw=["ranking"], model_pairing={"hold_r": "early"})
+    with caplog.at_level("WARNING"):
+        run_train(TrainConfig(output=tmp_path / "idle", models=["hold_r"], shared_draw=["ranking"], **base))
+    assert "--shared-draw ranking: not trained in this run (--models hold_r); ignored" in caplog.text
+    def parsed(*flags):  # the CLI: a bare flag is every model, a list names them
+        argv = ["train", "--shards", str(root), "--output", str(tmp_path / "y"), *flags]
+        return build_parser(argv)[0].parse_args(argv).shared_draw
+
+    assert parsed() is False and parsed("--shared-draw") is True and parsed("--shared-draw", "--seed", "1") is True
+    assert parsed("--shared-draw", "hold_r,discriminator") == ["hold_r", "discriminator"]
+
+
 def test_jobs_train_models_in_parallel_processes_exactly_as_one_after_another(shards, tmp_path):
     root, _ = shards
     base = dict(shards=root, models=["ranking", "discriminator", "hold_r"], steps=4, model_steps={"hold_r": 6},

@@ -83,7 +83,8 @@ class TrainConfig:
     augment: bool = True
     rotate: float = 0.0  # max in-plane rotation (degrees) of the training augmentation; 0: none
     hflip: float = 0.0  # probability of a left-right mirror per training image; 0: none
-    shared_draw: bool = False  # one augmentation draw per partner pair of clips (frames, goals, start frames)
+    shared_draw: bool | list[str] = False  # one augmentation draw per partner pair of clips (frames, goals, start
+    # frames): True for every goal-conditioned model, or a list of the models that train with it (e.g. ["hold_r"])
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
     pairing: str = "concat"  # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
@@ -126,8 +127,16 @@ class TrainConfig:
             raise ValueError(f"--jobs must be positive, got {self.jobs}")
         if not 0.0 <= self.cross_view_prob <= 1.0:
             raise ValueError(f"--cross-view-prob must be in [0, 1], got {self.cross_view_prob}")
-        if self.shared_draw and self.pairing.startswith("early"):
-            raise ValueError(f"--shared-draw with --pairing {self.pairing}: early fusion already augments each frame "
+        if not isinstance(self.shared_draw, bool):
+            self.shared_draw = list(self.shared_draw)
+            odd = [m for m in self.shared_draw if m not in known]
+            if odd:
+                raise ValueError(f"--shared-draw names {', '.join(odd)}; choose from {', '.join(known)}")
+        drawn = known if self.shared_draw is True else self.shared_draw or []
+        early = [m for m in drawn if self.model_pairing.get(m, self.pairing).startswith("early")]
+        if self.shared_draw and early:
+            pairing = self.model_pairing.get(early[0], self.pairing)
+            raise ValueError(f"--shared-draw with --pairing {pairing}: early fusion already augments each frame "
                              "with its goal in one draw")  # fmt: skip
         if self.cross_view_prob > 0 and "spatial" in {self.pairing, *self.model_pairing.values()}:
             log.warning("--pairing spatial compares pixel-aligned images; --cross-view-prob %g gives it goals from "
@@ -140,13 +149,17 @@ class TrainConfig:
     def steps_for(self, model: str) -> int:
         return self.model_steps.get(model, self.steps)
 
+    def draws_shared(self, model: str | None) -> bool:
+        """Whether ``model`` trains with one augmentation draw per partner pair of clips (``--shared-draw``)."""
+        return self.shared_draw if isinstance(self.shared_draw, bool) else model in self.shared_draw
+
     def model_config(self, model: str | None = None) -> ModelConfig:
         """The model config ``model`` trains with (its ``--model-pairing`` override, else ``--pairing``)."""
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
                             augment=self.augment, finetune=self.finetune, rotate=self.rotate, hflip=self.hflip,
-                            shared_draw=self.shared_draw)  # fmt: skip
+                            shared_draw=self.draws_shared(model))  # fmt: skip
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
-        if self.shared_draw and not enc.augment:
+        if enc.shared_draw and not enc.augment:
             raise ValueError("--shared-draw needs training augmentation (off with --no-augment and for a frozen "
                              "pretrained encoder)")  # fmt: skip
         pairing = self.model_pairing.get(model, self.pairing)
@@ -159,7 +172,7 @@ class TrainConfig:
 
 
 FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
-SWITCHES = {"augment": ("--no-augment", False), "finetune": ("--finetune", True)}  # field: (switch, value it sets)
+SWITCHES = {"augment": ("--no-augment", False), "finetune": ("--finetune", True), "shared_draw": ("--shared-draw", True)}  # field: (switch, value it sets)
 
 
 def _flag_change(field: str, was, now) -> str:
@@ -453,7 +466,9 @@ def run_train(cfg: TrainConfig) -> list[dict]:
         log.warning("--jobs %d: ignored under torchrun (the %d ranks train each model together)", cfg.jobs, world)
     threads = cfg.threads or max(1, (os.cpu_count() or 1) // world // jobs)
     torch.set_num_threads(threads)
-    for flag, per_model in (("--model-steps", cfg.model_steps), ("--model-pairing", cfg.model_pairing)):
+    listed = {} if isinstance(cfg.shared_draw, bool) else dict.fromkeys(cfg.shared_draw)
+    for flag, per_model in (("--model-steps", cfg.model_steps), ("--model-pairing", cfg.model_pairing),
+                            ("--shared-draw", listed)):  # fmt: skip
         idle = [m for m in per_model if m not in cfg.models]
         if idle and rank == 0:
             log.warning("%s %s: not trained in this run (--models %s); ignored", flag, ",".join(idle), ",".join(cfg.models))

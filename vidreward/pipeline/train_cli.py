@@ -62,9 +62,10 @@ def _train(p):
     p.add_argument("--hflip", type=float, default=d["hflip"].default, metavar="P",
                    help="training augmentation: mirror each image left-right with probability P (0: off); a frame "
                         "and its goal are mirrored independently, so features cannot keep which way things move on screen")  # fmt: skip
-    p.add_argument("--shared-draw", action="store_true",
+    p.add_argument("--shared-draw", nargs="?", type=_csv, const=True, default=False, metavar="MODELS",
                    help="training augmentation: one crop/shift/colour draw per partner pair of clips (their frames, goals "
-                        "and start frames), so a frame and its goal stay pixel-aligned as in RL (always on with --pairing spatial)")  # fmt: skip
+                        "and start frames), so a frame and its goal stay pixel-aligned as in RL (always on with --pairing "
+                        "spatial); alone for every goal-conditioned model, or for the models named, e.g. hold_r")  # fmt: skip
     p.add_argument("--cross-view-prob", type=float, default=0.5,
                    help="share of groups whose goal and TCN positives come from another view of the episode")  # fmt: skip
     p.add_argument("--pairing", default=d["pairing"].default, choices=list(PAIRINGS),
