@@ -12,7 +12,9 @@ DEMO_TASKS ?= reach-v3,push-v3,drawer-open-v3,drawer-close-v3,door-open-v3,butto
 HOLDOUT_TASKS ?= window-open-v3,faucet-close-v3
 EPISODES ?= 24
 TRAIN_STEPS ?= 3000
-MODEL_STEPS ?= ranking=6000
+# The ranking model and HOLD-R need the longer budget (docs/BENCHMARKS.md, "Hand-carried views" and "HOLD-R at
+# 6,000 steps"); the discriminator and HOLD-C keep --steps (not measured at 6,000 on this data).
+MODEL_STEPS ?= ranking=6000,hold_r=6000
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.

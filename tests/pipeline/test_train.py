@@ -157,6 +157,12 @@ def test_shared_draw_for_named_models_only(shards, tmp_path, caplog):
     assert load_reward(tmp_path / "named" / "hold_r").model.aligned and not load_reward(tmp_path / "named" / "ranking").model.aligned
     loss = lambda run: [float(r["train/loss"]) for r in rows(tmp_path / run / "hold_r" / "metrics.csv")]
     assert loss("named") == pytest.approx(loss("all"), rel=1e-5) and loss("named") != pytest.approx(loss("none"), rel=1e-5)
+    # a resume may name the draw for a model it adds, not change it for a model already trained
+    run_train(TrainConfig(output=tmp_path / "none", models=["hold_r", "ranking"], shared_draw=["ranking"], resume=True,
+                          **base))  # fmt: skip
+    assert drawn("none", "ranking") is True and drawn("none", "hold_r") is False
+    with pytest.raises(ValueError, match="hold_r/last.pt was trained with --shared-draw not given .now given.; resume with"):
+        run_train(TrainConfig(output=tmp_path / "none", models=["hold_r"], shared_draw=True, resume=True, **base))
     with pytest.raises(ValueError, match="^--shared-draw names hold;"):
         TrainConfig(shards=root, output=tmp_path / "x", shared_draw=["hold"])
     with pytest.raises(ValueError, match="^--shared-draw with --pairing early: early fusion"):  # a model's own pairing

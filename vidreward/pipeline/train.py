@@ -172,7 +172,8 @@ class TrainConfig:
 
 
 FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
-SWITCHES = {"augment": ("--no-augment", False), "finetune": ("--finetune", True), "shared_draw": ("--shared-draw", True)}  # field: (switch, value it sets)
+# field: (switch, value it sets)
+SWITCHES = {"augment": ("--no-augment", False), "finetune": ("--finetune", True), "shared_draw": ("--shared-draw", True)}
 
 
 def _flag_change(field: str, was, now) -> str:
@@ -197,9 +198,11 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
 
 
 # Train settings a resume may change: how long and where it runs, not what it trains on or how. The shards folder may
-# move (the manifest fingerprint must match instead); the model config has its own check above.
+# move (the manifest fingerprint must match instead); the model config has its own check above, which also compares
+# what the per-model settings (pairing and its overrides, the shared draw) give this model: adding
+# ``--shared-draw hold_r`` to a run whose ranking model is finished changes nothing for the ranking model.
 RESUMABLE = ("steps", "model_steps", "models", "resume", "force", "threads", "jobs", "device", "num_workers",
-             "output", "shards", "pretrained_path", "precision")  # fmt: skip
+             "output", "shards", "pretrained_path", "precision", "pairing", "model_pairing", "shared_draw")  # fmt: skip
 
 
 def train_record(cfg: TrainConfig) -> dict:
