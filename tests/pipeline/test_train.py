@@ -11,7 +11,7 @@ import yaml
 from factories import brightness_clips, write_frame_shards
 
 from vidreward.eval.metrics import mean_voc
-from vidreward.models import load_reward
+from vidreward.models import build_model, load_reward
 from vidreward.pipeline.train import TrainConfig, TrainingDiverged, native_bf16, run_train
 
 TINY = dict(resolution=16, groups=8, frames_per_group=4, num_workers=0, threads=1)
@@ -168,6 +168,11 @@ def test_shared_draw_for_named_models_only(shards, tmp_path, caplog):
     with pytest.raises(ValueError, match="^--shared-draw with --pairing early: early fusion"):  # a model's own pairing
         TrainConfig(shards=root, output=tmp_path / "x", shared_draw=["hold_r"], model_pairing={"hold_r": "early"})
     TrainConfig(shards=root, output=tmp_path / "x", shared_draw=["ranking"], model_pairing={"hold_r": "early"})
+    mixed = TrainConfig(shards=root, output=tmp_path / "x", shared_draw=True, model_pairing={"hold_r": "early"})
+    assert mixed.model_config("ranking").encoder.shared_draw  # the bare flag: the early-fused model keeps its own draw
+    assert not build_model("hold_r", mixed.model_config("hold_r")).aligned
+    with pytest.raises(ValueError, match="^--shared-draw names no model"):  # `--shared-draw ""` is not silently off
+        TrainConfig(shards=root, output=tmp_path / "x", shared_draw=[])
     with caplog.at_level("WARNING"):
         run_train(TrainConfig(output=tmp_path / "idle", models=["hold_r"], shared_draw=["ranking"], **base))
     assert "--shared-draw ranking: not trained in this run (--models hold_r); ignored" in caplog.text

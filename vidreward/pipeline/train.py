@@ -129,14 +129,18 @@ class TrainConfig:
             raise ValueError(f"--cross-view-prob must be in [0, 1], got {self.cross_view_prob}")
         if not isinstance(self.shared_draw, bool):
             self.shared_draw = list(self.shared_draw)
+            if not self.shared_draw:
+                raise ValueError("--shared-draw names no model; give it alone for every model, or name them")
             odd = [m for m in self.shared_draw if m not in known]
             if odd:
                 raise ValueError(f"--shared-draw names {', '.join(odd)}; choose from {', '.join(known)}")
-        drawn = known if self.shared_draw is True else self.shared_draw or []
-        early = [m for m in drawn if self.model_pairing.get(m, self.pairing).startswith("early")]
-        if self.shared_draw and early:
-            pairing = self.model_pairing.get(early[0], self.pairing)
-            raise ValueError(f"--shared-draw with --pairing {pairing}: early fusion already augments each frame "
+        # Early fusion shares one draw already: refused where asked for, by --pairing for the bare flag (a model's own
+        # early --model-pairing then just keeps its draw) or by each named model's pairing.
+        asked = [self.pairing] if self.shared_draw is True else [self.model_pairing.get(m, self.pairing)
+                                                                 for m in self.shared_draw or []]  # fmt: skip
+        early = [p for p in asked if p.startswith("early")]
+        if early:
+            raise ValueError(f"--shared-draw with --pairing {early[0]}: early fusion already augments each frame "
                              "with its goal in one draw")  # fmt: skip
         if self.cross_view_prob > 0 and "spatial" in {self.pairing, *self.model_pairing.values()}:
             log.warning("--pairing spatial compares pixel-aligned images; --cross-view-prob %g gives it goals from "
@@ -469,7 +473,7 @@ def run_train(cfg: TrainConfig) -> list[dict]:
         log.warning("--jobs %d: ignored under torchrun (the %d ranks train each model together)", cfg.jobs, world)
     threads = cfg.threads or max(1, (os.cpu_count() or 1) // world // jobs)
     torch.set_num_threads(threads)
-    listed = {} if isinstance(cfg.shared_draw, bool) else dict.fromkeys(cfg.shared_draw)
+    listed = [] if isinstance(cfg.shared_draw, bool) else cfg.shared_draw
     for flag, per_model in (("--model-steps", cfg.model_steps), ("--model-pairing", cfg.model_pairing),
                             ("--shared-draw", listed)):  # fmt: skip
         idle = [m for m in per_model if m not in cfg.models]
