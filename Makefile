@@ -19,6 +19,8 @@ TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
 PRECISION ?= auto
+# Free disk (GB) a first `make setup` asks for: .venv takes about 9 GB (torch's PyPI wheels bring CUDA libraries).
+SETUP_FREE_GB ?= 10
 APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 comma := ,
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -30,6 +32,11 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 		echo "installing Debian packages: $(APT_PACKAGES)"; \
 		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $(APT_PACKAGES); fi
 	@test -x .venv/bin/python || python3.11 -m venv .venv || python3 -m venv .venv
+	@need=$$( [ -d .venv/lib/python3.11/site-packages/torch ] && echo 2 || echo $(SETUP_FREE_GB) ); \
+		free=$$(df -Pk . | awk 'NR==2 {print int($$4 / 1048576)}'); \
+		if [ "$$free" -lt "$$need" ]; then \
+		echo "make setup: needs about $$need GB free on the disk of $$(pwd) for .venv (torch's CUDA wheels), $$free GB free" >&2; \
+		exit 1; fi
 	.venv/bin/pip install -q -U pip
 	.venv/bin/pip install -q -e '.[dev]'
 	@touch $@
