@@ -32,7 +32,9 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 		echo "installing Debian packages: $(APT_PACKAGES)"; \
 		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $(APT_PACKAGES); fi
 	@test -x .venv/bin/python || python3.11 -m venv .venv || python3 -m venv .venv
-	@need=$$( [ -d .venv/lib/python3.11/site-packages/torch ] && echo 2 || echo $(SETUP_FREE_GB) ); \
+	@need=$$(ls -d .venv/lib/python3*/site-packages/torch >/dev/null 2>&1 && echo 2 || echo $(SETUP_FREE_GB)); \
+		case "$$need" in ''|*[!0-9]*) echo "make setup: SETUP_FREE_GB must be a whole number of GB, got '$$need'" >&2; \
+		exit 1;; esac; \
 		free=$$(df -Pk . | awk 'NR==2 {print int($$4 / 1048576)}'); \
 		if [ "$$free" -lt "$$need" ]; then \
 		echo "make setup: needs about $$need GB free on the disk of $$(pwd) for .venv (torch's CUDA wheels), $$free GB free" >&2; \
