@@ -64,7 +64,25 @@ def versions() -> dict:
     dirty = subprocess.run(["git", "status", "--porcelain", "vidreward", "bench"], cwd=REPO, capture_output=True,
                            text=True).stdout.strip()  # fmt: skip
     out["commit"] = commit + ("+dirty" if dirty else "")
+    out["machine"] = machine()
     return out
+
+
+def machine() -> dict:
+    """The CPU a run computed on: SAC turns last-digit float differences between CPUs into different runs, so two
+    runs of one commit and seed agree only on the same kind of machine (docs/BENCHMARKS.md, "The 6,000-step HOLD-R
+    in RL")."""
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform()}
 
 
 def read_eval(path: Path) -> list[dict]:

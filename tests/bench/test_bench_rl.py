@@ -1,6 +1,7 @@
 """bench/bench_rl.py's aggregation: the summary table is recomputed from the runs' own eval.csv files."""
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -132,7 +133,8 @@ def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, ben
     assert (work / "argv.txt").read_text().split() == ["vidreward", "--resume"]
     rows = bench_rl.read_eval(evidence / "eval.csv")
     assert [r["step"] for r in rows] == [0, 20] and rows[-1]["success_rate"] == 0.5
-    assert (evidence / "run.json").exists()
+    meta = json.loads((evidence / "run.json").read_text())
+    assert meta["versions"]["machine"]["cpu"] and meta["versions"]["machine"]["cores"] >= 1
 
 
 def test_ours_command_passes_agent_options_only_when_asked(tmp_path, bench_rl):
