@@ -165,6 +165,7 @@ print-%:
 
 lint: setup
 	.venv/bin/ruff check vidreward tests bench
+	.venv/bin/ruff format --check vidreward tests bench
 
 clean:
 	rm -rf $(DATA) runs

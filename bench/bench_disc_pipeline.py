@@ -69,7 +69,10 @@ def measure(task: str, shard_dirs: list[Path], pipeline: bool, updates: int, see
     disc = OnlineDiscriminator(resolution=32)
     small = lambda x: resize_frames(x, 32)
     for _ in range(updates):
-        disc.update(small(expert[rng.integers(0, len(expert), 128)]), small(random_train[rng.integers(0, len(random_train), 128)]))
+        disc.update(
+            small(expert[rng.integers(0, len(expert), 128)]),
+            small(random_train[rng.integers(0, len(random_train), 128)]),
+        )
     spec_eval = EnvSpec(**{**spec.__dict__, "seed": seed + 500})
     expert_env = rollout(spec_eval, lambda o: policy.get_action(o), 2, rng)
     random_eval = rollout(spec_eval, None, 2, rng)

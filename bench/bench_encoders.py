@@ -53,7 +53,9 @@ def main() -> None:
     rng = np.random.default_rng(0)
     rows = []
     for kind in a.encoders.split(","):
-        enc = EncoderConfig(kind=kind, resolution=a.resolution, pretrained_path=vits14_layout() if kind == "dinov2" else None)
+        enc = EncoderConfig(
+            kind=kind, resolution=a.resolution, pretrained_path=vits14_layout() if kind == "dinov2" else None
+        )
         model = build_model("hold_r", ModelConfig(encoder=enc)).eval()
         frozen = FrozenReward(model)
         for b in map(int, a.batches.split(",")):
@@ -69,7 +71,9 @@ def main() -> None:
     lines += [f"| {r['encoder']} | {r['batch']} | {r['features_fps']:.0f} | {r['reward_fps']:.0f} |" for r in rows]
     print("\n".join(lines))
     if a.output:
-        a.output.write_text(json.dumps({"threads": a.threads, "resolution": a.resolution, "rows": rows}, indent=1) + "\n")
+        a.output.write_text(
+            json.dumps({"threads": a.threads, "resolution": a.resolution, "rows": rows}, indent=1) + "\n"
+        )
 
 
 if __name__ == "__main__":

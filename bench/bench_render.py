@@ -44,8 +44,14 @@ def main() -> None:
     try:
         together = timed(RenderConfig(output=root / "sync", views=a.views, **common), jobs)
         # The same episodes simulated once per view (each run renders one view: V simulations).
-        apart = sum(timed(RenderConfig(output=root / f"view{v}", views=1, seed=0, **common), jobs) for v in range(a.views))
-        hand = timed(RenderConfig(output=root / "hand", views=a.views, hand_views=a.hand_views, **common), jobs) if a.hand_views else None
+        apart = sum(
+            timed(RenderConfig(output=root / f"view{v}", views=1, seed=0, **common), jobs) for v in range(a.views)
+        )
+        hand = (
+            timed(RenderConfig(output=root / "hand", views=a.views, hand_views=a.hand_views, **common), jobs)
+            if a.hand_views
+            else None
+        )
     finally:
         shutil.rmtree(root)
     out = {"views": a.views, "episodes": a.episodes, "task": a.task, "fps": a.fps, "synchronised_s": round(together, 2),

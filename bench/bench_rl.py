@@ -240,7 +240,9 @@ def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tu
     shared = sorted(set(s_a) & set(s_b))
     if not shared:  # the agent suite: evaluations at different steps (episode boundaries vs exact multiples)
         return "— (different eval steps)", "—", "—"
-    if task == "all" and k_a != k_b:  # pooled over tasks, runs per task differ: the pooled IQMs weight the tasks differently
+    if (
+        task == "all" and k_a != k_b
+    ):  # pooled over tasks, runs per task differ: the pooled IQMs weight the tasks differently
         return "— (unequal runs per task)", "—", "—"
     half = [x for x in shared if x >= shared[-1] / 2]
     above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)
@@ -317,10 +319,17 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     header, rest = lines[:], []
     for r in out:
         s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
-        seeds = r["n_seeds"] if r["task"] != "all" else f"≥ {r['n_seeds']} per task, {sum(curves[('all', r['reward'])][3])} runs"
+        seeds = (
+            r["n_seeds"]
+            if r["task"] != "all"
+            else f"≥ {r['n_seeds']} per task, {sum(curves[('all', r['reward'])][3])} runs"
+        )
         above, apart, since = versus(curves, by_key, r["task"], r["reward"], against)
-        ret = "—" if r["final_return_iqm"] is None or np.isnan(r["final_return_iqm"]) else (
-            f"{r['final_return_iqm']:.0f} [{r['return_ci_lo']:.0f}, {r['return_ci_hi']:.0f}]")
+        ret = (
+            "—"
+            if r["final_return_iqm"] is None or np.isnan(r["final_return_iqm"])
+            else (f"{r['final_return_iqm']:.0f} [{r['return_ci_lo']:.0f}, {r['return_ci_hi']:.0f}]")
+        )
         line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
                 f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {ret} | {s50} | {s80} | {above} | {apart} | {since} |")  # fmt: skip
         (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
@@ -379,8 +388,12 @@ def main() -> None:
     ap.add_argument("--utd", type=float, default=0.5)
     ap.add_argument("--n-step", type=int, default=None, help="our SAC's n-step returns (default: vidreward rl's, 1)")
     ap.add_argument("--critic-layer-norm", action="store_true", help="our SAC with LayerNorm critics")
-    ap.add_argument("--init-temperature", type=float, default=None,
-                    help="our SAC's initial entropy temperature (default: vidreward rl's, 0.1)")
+    ap.add_argument(
+        "--init-temperature",
+        type=float,
+        default=None,
+        help="our SAC's initial entropy temperature (default: vidreward rl's, 0.1)",
+    )
     ap.add_argument("--reward-run", default="runs/default")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval")
     ap.add_argument("--order", choices=["seed-major", "task-major"], default="seed-major",
@@ -408,7 +421,8 @@ def main() -> None:
             # Our SAC with the dense reward is both the agent suite's "vidreward" and the rewards suite's "oracle":
             # one run (same command) serves both.
             shared = a.results is None and (
-                (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle"))
+                (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
+            )
             work = WORK / "oracle" / task / f"seed{seed}" if shared else WORK / root.name / task / name / f"seed{seed}"
             work.parent.mkdir(parents=True, exist_ok=True)
             if a.suite == "agent" and name == "sb3":
@@ -424,7 +438,10 @@ def main() -> None:
                 continue
             summarise(root, bench_tasks=all_tasks)
             if a.commit:
-                commit([root / "summary.csv", root / "summary.md", root / "curves.csv", root / "curves.png"], f"bench-rl: {root.name} summary")
+                commit(
+                    [root / "summary.csv", root / "summary.md", root / "curves.csv", root / "curves.png"],
+                    f"bench-rl: {root.name} summary",
+                )
     summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
     for r in summary_roots if a.suite == "summary" else [root]:
         rows = summarise(r, bench_tasks=all_tasks)

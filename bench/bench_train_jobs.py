@@ -80,8 +80,13 @@ def main() -> None:
     if uses_base:
         subprocess.run(["git", "worktree", "add", "--detach", "-f", str(base), a.base], cwd=ROOT, check=True,
                        capture_output=True)  # fmt: skip
-    known = {"base": (base, 1, None), "base_bf16": (base, 1, "bf16"), "seq": (ROOT, 1, "fp32"),
-             "jobs": (ROOT, a.jobs, "fp32"), "bf16": (ROOT, 1, "bf16")}
+    known = {
+        "base": (base, 1, None),
+        "base_bf16": (base, 1, "bf16"),
+        "seq": (ROOT, 1, "fp32"),
+        "jobs": (ROOT, a.jobs, "fp32"),
+        "bf16": (ROOT, 1, "bf16"),
+    }
     settings = {n: known[n] for n in names}
     walls: dict[str, list[float]] = {k: [] for k in settings}
     rates: dict[str, list[dict]] = {k: [] for k in settings}

@@ -45,7 +45,9 @@ def main() -> None:
     groups = rows(m, a.group)
     models = list(groups[0][1])
     order = [x for x in models if x not in BASELINE_NAMES] + [x for x in BASELINE_NAMES if x in models]
-    print(f"Cells: {' / '.join(keys)}. ✗: not better than the best baseline ({', '.join(b for b in BASELINE_NAMES if b in models)}) on the same clips.\n")
+    print(
+        f"Cells: {' / '.join(keys)}. ✗: not better than the best baseline ({', '.join(b for b in BASELINE_NAMES if b in models)}) on the same clips.\n"
+    )
     print("| clips | n | " + " | ".join(order) + " |")
     print("|---" * (len(order) + 2) + "|")
     for name, ms in groups:

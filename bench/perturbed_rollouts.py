@@ -77,7 +77,9 @@ def act(policies: list, obs: np.ndarray, noise: float | str, rng: np.random.Gene
     return np.clip(a + rng.normal(0, noise, a.shape), -1, 1).astype(np.float32) if noise else a.astype(np.float32)
 
 
-def rollouts(task: str, noise: list, episodes: int, seed: int, spec_kw: dict, out: Path, expert_shards: list[str]) -> None:
+def rollouts(
+    task: str, noise: list, episodes: int, seed: int, spec_kw: dict, out: Path, expert_shards: list[str]
+) -> None:
     """``episodes`` per noise level (a multiple of the env count), written to ``out`` as an RL run folder."""
     spec = EnvSpec(task=task, seed=seed, **spec_kw)
     rng = np.random.default_rng(seed)
@@ -127,9 +129,13 @@ def main() -> None:
     warnings.filterwarnings("ignore", message="Constant", module="metaworld.policies.policy")  # every expert step
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", required=True, help="comma-separated Meta-World v3 tasks with a scripted expert")
-    ap.add_argument("--noise", default="0,0.3,0.6,1.0,random,drift", help="per-episode action noise levels (std), cycled")
+    ap.add_argument(
+        "--noise", default="0,0.3,0.6,1.0,random,drift", help="per-episode action noise levels (std), cycled"
+    )
     ap.add_argument("--episodes", type=int, default=8, help="episodes per noise level (rounded up to the 2 envs)")
-    ap.add_argument("--seed", type=int, default=500, help="env seeds start here (RL runs use seeds 0-2 and up to +1000)")
+    ap.add_argument(
+        "--seed", type=int, default=500, help="env seeds start here (RL runs use seeds 0-2 and up to +1000)"
+    )
     ap.add_argument("--camera", default="corner")
     ap.add_argument("--size", type=int, default=64)
     ap.add_argument("--horizon", type=int, default=150)

@@ -23,33 +23,126 @@ VOC_MODELS = ("ranking", "hold_r", "hold_c", "rank2reward")
 CF_MODELS = ("discriminator", "rank2reward")
 # label, eval folder, breakdown, group, metric, models, target
 ROWS = [
-    ("VOC, new episodes of trained tasks, `corner`", "eval", "by_seen_task_camera", "seen/corner", "voc", VOC_MODELS, "≥ 0.98"),
-    ("`voc_other_goal` (another episode's goal), same clips", "eval", "by_seen_task_camera", "seen/corner", "voc_other_goal",
-     VOC_MODELS, "≥ 0.9"),
-    ("`cross_view_voc` (goal from `corner2`/`gripperPOV`), same episodes", "eval", "by_seen_task_camera", "seen/corner",
-     "cross_view_voc", VOC_MODELS, "≥ 0.85"),
-    ("VOC, unseen camera `corner2`", "eval", "by_seen_task_camera", "seen/corner2", "voc", VOC_MODELS, "≥ 0.9, above baselines"),
+    (
+        "VOC, new episodes of trained tasks, `corner`",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner",
+        "voc",
+        VOC_MODELS,
+        "≥ 0.98",
+    ),
+    (
+        "`voc_other_goal` (another episode's goal), same clips",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner",
+        "voc_other_goal",
+        VOC_MODELS,
+        "≥ 0.9",
+    ),
+    (
+        "`cross_view_voc` (goal from `corner2`/`gripperPOV`), same episodes",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner",
+        "cross_view_voc",
+        VOC_MODELS,
+        "≥ 0.85",
+    ),
+    (
+        "VOC, unseen camera `corner2`",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner2",
+        "voc",
+        VOC_MODELS,
+        "≥ 0.9, above baselines",
+    ),
     ("VOC, egocentric `gripperPOV`", "eval", "by_seen_task_camera", "seen/gripperPOV", "voc", VOC_MODELS, "≥ 0.8"),
     ("VOC, unseen tasks (`corner`, `corner3`)", "eval", "by_seen_task", "unseen", "voc", VOC_MODELS, "≥ 0.95"),
-    ("VOC, held-out hand-carried views (hand poses never trained on)", "eval-hand", "by_seen_task_camera", "seen/hand",
-     "voc", VOC_MODELS, "reported"),
-    ("`voc_other_goal`, same hand-view clips", "eval-hand", "by_seen_task_camera", "seen/hand", "voc_other_goal",
-     VOC_MODELS, "reported"),
-    ("`progress_corr` (against the task's dense reward per frame), new episodes, `corner`", "eval", "by_seen_task_camera",
-     "seen/corner", "progress_corr", VOC_MODELS, "reported"),
-    ("`progress_corr`, unseen camera `corner2`", "eval", "by_seen_task_camera", "seen/corner2", "progress_corr",
-     VOC_MODELS, "reported"),
-    ("`progress_corr`, egocentric `gripperPOV`", "eval", "by_seen_task_camera", "seen/gripperPOV", "progress_corr",
-     VOC_MODELS, "reported"),
-    ("VOC of the dense reward itself (privileged `task_reward`), new episodes, `corner`", "eval", "by_seen_task_camera",
-     "seen/corner", "voc", (REFERENCE_NAME,), "reference"),
+    (
+        "VOC, held-out hand-carried views (hand poses never trained on)",
+        "eval-hand",
+        "by_seen_task_camera",
+        "seen/hand",
+        "voc",
+        VOC_MODELS,
+        "reported",
+    ),
+    (
+        "`voc_other_goal`, same hand-view clips",
+        "eval-hand",
+        "by_seen_task_camera",
+        "seen/hand",
+        "voc_other_goal",
+        VOC_MODELS,
+        "reported",
+    ),
+    (
+        "`progress_corr` (against the task's dense reward per frame), new episodes, `corner`",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner",
+        "progress_corr",
+        VOC_MODELS,
+        "reported",
+    ),
+    (
+        "`progress_corr`, unseen camera `corner2`",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner2",
+        "progress_corr",
+        VOC_MODELS,
+        "reported",
+    ),
+    (
+        "`progress_corr`, egocentric `gripperPOV`",
+        "eval",
+        "by_seen_task_camera",
+        "seen/gripperPOV",
+        "progress_corr",
+        VOC_MODELS,
+        "reported",
+    ),
+    (
+        "VOC of the dense reward itself (privileged `task_reward`), new episodes, `corner`",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner",
+        "voc",
+        (REFERENCE_NAME,),
+        "reference",
+    ),
     ("same, unseen tasks", "eval", "by_seen_task", "unseen", "voc", (REFERENCE_NAME,), "reference"),
-    ("paired `cf_auroc`, new episodes, `corner`: discriminator / rank2reward", "eval", "by_seen_task_camera", "seen/corner",
-     "cf_auroc", CF_MODELS, "≥ 0.95"),
-    ("paired `cf_auroc_same_label`, same clips", "eval", "by_seen_task_camera", "seen/corner", "cf_auroc_same_label",
-     CF_MODELS, "≥ 0.8"),
-    ("paired `cf_auroc` / same-task, test split (unseen pose groups, pose-matched)", "eval-test", None, None, "cf_auroc",
-     CF_MODELS, "reported"),
+    (
+        "paired `cf_auroc`, new episodes, `corner`: discriminator / rank2reward",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner",
+        "cf_auroc",
+        CF_MODELS,
+        "≥ 0.95",
+    ),
+    (
+        "paired `cf_auroc_same_label`, same clips",
+        "eval",
+        "by_seen_task_camera",
+        "seen/corner",
+        "cf_auroc_same_label",
+        CF_MODELS,
+        "≥ 0.8",
+    ),
+    (
+        "paired `cf_auroc` / same-task, test split (unseen pose groups, pose-matched)",
+        "eval-test",
+        None,
+        None,
+        "cf_auroc",
+        CF_MODELS,
+        "reported",
+    ),
     ("same, `cf_auroc_same_label`", "eval-test", None, None, "cf_auroc_same_label", CF_MODELS, "reported"),
 ]
 
@@ -98,7 +191,7 @@ def main() -> None:
     for run in [a.run, *a.compare]:  # a mistyped path would otherwise fill its column with "other clips"
         if not any((run / f / "metrics.json").exists() for f in folders):
             ap.error(f"{run}: no metrics.json in {', '.join(f + '/' for f in folders)} (run `vidreward eval` first)")
-    names_of = a.compare_name + [c.name for c in a.compare[len(a.compare_name):]]
+    names_of = a.compare_name + [c.name for c in a.compare[len(a.compare_name) :]]
     head = [f"{a.name}: learned ‖ baselines"] + [f"{n}: learned" for n in names_of]
     print("| metric, clips | " + " | ".join(head) + " | target |")
     print("|---" * (len(head) + 2) + "|")
@@ -113,8 +206,10 @@ def main() -> None:
             same = other is not None and same_clips(ms, other, key)
             cells.append(cell(other, names, key) if same else "other clips")
         print(f"| {label} | " + " | ".join(cells) + f" | {target} |")
-    print(f"\nLearned: {' / '.join(VOC_MODELS)} (VOC rows) or {' / '.join(CF_MODELS)} (cf rows); baselines: "
-          f"{' / '.join(BASELINE_NAMES)}. ✗: not above the best baseline on the same clips.")
+    print(
+        f"\nLearned: {' / '.join(VOC_MODELS)} (VOC rows) or {' / '.join(CF_MODELS)} (cf rows); baselines: "
+        f"{' / '.join(BASELINE_NAMES)}. ✗: not above the best baseline on the same clips."
+    )
 
 
 if __name__ == "__main__":

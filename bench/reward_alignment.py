@@ -141,8 +141,13 @@ def episode_rows(cfg: dict, data: dict, scores: dict) -> list[dict]:
     return rows
 
 
-def analyse(run: Path, rewards: list[str], reward_run: Path | None, expert_shards: list[Path] | None,
-            episodes: list[dict] | None = None) -> list[dict]:
+def analyse(
+    run: Path,
+    rewards: list[str],
+    reward_run: Path | None,
+    expert_shards: list[Path] | None,
+    episodes: list[dict] | None = None,
+) -> list[dict]:
     """One row per reward for ``run``; ``episodes``, when given, is extended with ``episode_rows``."""
     cfg, data, scores = load_run(run, rewards, reward_run, expert_shards)
     env_r, episode, success = data["env_reward"], data["episode"], data["success"].astype(bool)
@@ -169,7 +174,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="RL run folders holding config.yaml and replay.npz")
     ap.add_argument("--rewards", default=",".join(REWARDS), help="frozen rewards to score the frames with")
-    ap.add_argument("--reward-run", type=Path, default=None, help="default: each run's own --reward-run, else runs/default")
+    ap.add_argument(
+        "--reward-run", type=Path, default=None, help="default: each run's own --reward-run, else runs/default"
+    )
     ap.add_argument("--expert-shards", default=None, help="comma-separated; default: each run's own")
     ap.add_argument("--output", type=Path, required=True)
     a = ap.parse_args()
@@ -191,9 +198,11 @@ def main() -> None:
             w = csv.DictWriter(f, fieldnames=list(table[0]))
             w.writeheader()
             w.writerows(table)
-    head = ("| task | buffer collected under | seed | reward scored | model run | transitions | success frac | "
-            "Spearman vs dense, pooled | within episodes | vs hand displacement, within episodes | success AUROC | "
-            "failures rated at least the expert's final frames |")
+    head = (
+        "| task | buffer collected under | seed | reward scored | model run | transitions | success frac | "
+        "Spearman vs dense, pooled | within episodes | vs hand displacement, within episodes | success AUROC | "
+        "failures rated at least the expert's final frames |"
+    )
     lines = [head, "|" + "---|" * 12]
     lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['model_run']} | {r['transitions']} | "
               f"{r['success_frac']} | {r['spearman_pooled']:.2f} | {r['spearman_within_episode']:.2f} | "

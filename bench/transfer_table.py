@@ -27,7 +27,10 @@ SLICES = {
     "unseen camera corner2 (trained tasks)": ("by_seen_task_camera", "seen/corner2"),
     "egocentric gripperPOV (trained tasks)": ("by_seen_task_camera", "seen/gripperPOV"),
     "unseen tasks (corner, corner3)": ("by_seen_task", "unseen"),
-    "held-out hand-carried views (trained tasks; `make shards`'s `data/shards-hand-eval`)": ("by_seen_task_camera", "seen/hand"),
+    "held-out hand-carried views (trained tasks; `make shards`'s `data/shards-hand-eval`)": (
+        "by_seen_task_camera",
+        "seen/hand",
+    ),
 }
 KEYS = ("voc", "voc_other_goal", "cross_view_voc", "cf_auroc")
 MODELS = ("ranking", "hold_r", "hold_c", "rank2reward", "discriminator")
@@ -95,8 +98,10 @@ def main() -> None:
             (a.copy / name).mkdir(parents=True, exist_ok=True)
             shutil.copy(p, a.copy / name / "metrics.json")
     cells = with_seed_means(cells)
-    print(f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline ({', '.join(BASELINE_NAMES)}) on the same "
-          "clips (a baseline a cell's eval did not score is taken from the slice's baseline rows below).\n")
+    print(
+        f"Cells: {' / '.join(KEYS)}; ✗: not above the best baseline ({', '.join(BASELINE_NAMES)}) on the same "
+        "clips (a baseline a cell's eval did not score is taken from the slice's baseline rows below).\n"
+    )
     for title, (group, key) in SLICES.items():
         having = [m for m in cells.values() if key in m.get(group, {})]
         # The slice's fullest eval: most baselines scored, then most metrics (ties would otherwise go to whichever

@@ -36,7 +36,11 @@ from vidreward.pipeline.render_demos import orbit_name
 REPO = Path(__file__).resolve().parents[1]
 VR = [sys.executable, "-m", "vidreward"]
 NAMED = ("corner", "corner3", "corner2")  # Meta-World's named cameras in the sweep (render order)
-NOT_PLOTTED = ("discriminator", "random_encoder", "imagenet_lite0")  # in the table; the discriminator's VOC is not its job
+NOT_PLOTTED = (
+    "discriminator",
+    "random_encoder",
+    "imagenet_lite0",
+)  # in the table; the discriminator's VOC is not its job
 OFFSET = {"corner2": 5.0, "corner3": -5.0}  # plotting only: corner2 and corner3 share an azimuth
 METRICS = ("voc", "voc_other_goal", "cross_view_voc", "progress_corr")
 
@@ -114,6 +118,7 @@ def table(metrics: dict, azimuths: list[float], named: dict[str, float] | None =
 
 def nearest_training_view(views: pd.DataFrame, azimuth: float, elevation: float) -> float:
     """Angle (deg) between a camera's viewing direction and the nearest training random view's."""
+
     def direction(az, el):
         az, el = np.deg2rad(np.asarray(az, float)), np.deg2rad(np.asarray(el, float))
         return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1)
@@ -140,7 +145,10 @@ def write_md(rows: list[dict], path: Path, cmd: str, seen: dict, nearest: dict |
         near = f"{nearest[cam]:.0f}" if cam in nearest else ""
         lines.append(f"| {cam} | {round(g['azimuth'].iloc[0], 1):g} | {seen.get(cam, '')} | {near} | {g['n_clips'].iloc[0]} | "
                      + " | ".join(cells[: len(learned)]) + " ‖ " + " | ".join(cells[len(learned):]) + " |")  # fmt: skip
-    lines += ["", "✗: not above the best baseline on the same clips. Orbit cameras: upright free cameras, 45° field of view."]
+    lines += [
+        "",
+        "✗: not above the best baseline on the same clips. Orbit cameras: upright free cameras, 45° field of view.",
+    ]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -180,7 +188,15 @@ def plot(rows: list[dict], views: pd.DataFrame, path: Path, title: str) -> None:
     for cam in named["camera"].unique():
         ax.annotate(cam + (" (unseen)" if cam == "corner2" else " (trained)"), (g_az[cam] + OFFSET.get(cam, 0), ymin + 0.06),
                     rotation=90, fontsize=7, ha="center", va="bottom")  # fmt: skip
-    ax.scatter([], [], marker="*", s=120, color="w", edgecolor="k", label="named camera (upside down, its own lens):\nlearned models and pixel")
+    ax.scatter(
+        [],
+        [],
+        marker="*",
+        s=120,
+        color="w",
+        edgecolor="k",
+        label="named camera (upside down, its own lens):\nlearned models and pixel",
+    )
     ax.set(xlim=(-5, 365), ylim=(ymin, 1.0), xlabel="camera azimuth (deg; free camera, corner2's elevation and distance)",
            ylabel="VOC, true goal", title=title)  # fmt: skip
     ax.set_xticks(range(0, 361, 30))
@@ -202,7 +218,9 @@ def main() -> None:
     ap.add_argument("--elevation", type=float, default=-35.0, help="orbit elevation (deg; corner2's)")
     ap.add_argument("--distance", type=float, default=1.85, help="orbit distance (m; corner2's)")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--clips-only", action="store_true", help="render and shard the clips, then stop (no models needed)")
+    ap.add_argument(
+        "--clips-only", action="store_true", help="render and shard the clips, then stop (no models needed)"
+    )
     ap.add_argument("--copy", type=Path, default=None, help="also copy the eval, tables and plot here")
     a = ap.parse_args()
     a.tasks = a.tasks or make("DEMO_TASKS")

@@ -67,7 +67,11 @@ def rotate_metadata(src: Path, dst: Path, degrees: int) -> Path:
 
 
 def write_frame_shards(
-    root: Path, clips: dict, labels: dict | None = None, splits: dict | None = None, fps: float = 10.0,
+    root: Path,
+    clips: dict,
+    labels: dict | None = None,
+    splits: dict | None = None,
+    fps: float = 10.0,
     columns: dict | None = None,
 ) -> Path:
     """Write ``clips`` ({clip_id: (T, H, W, 3) uint8}) as a shard directory, as ``vidreward shards`` would.

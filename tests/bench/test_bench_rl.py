@@ -129,7 +129,13 @@ def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, ben
         "(w / 'eval.csv').write_text('step,success_rate,return_env,return_learned,episodes\\n0,0.0,1.0,0.0,10\\n"
         "20,0.5,2.0,0.0,10\\n')"
     )
-    bench_rl.run_one([sys.executable, "-c", script, str(work), "vidreward"], work, evidence, "t", SimpleNamespace(steps=20, commit=False))
+    bench_rl.run_one(
+        [sys.executable, "-c", script, str(work), "vidreward"],
+        work,
+        evidence,
+        "t",
+        SimpleNamespace(steps=20, commit=False),
+    )
     assert (work / "argv.txt").read_text().split() == ["vidreward", "--resume"]
     rows = bench_rl.read_eval(evidence / "eval.csv")
     assert [r["step"] for r in rows] == [0, 20] and rows[-1]["success_rate"] == 0.5

@@ -80,7 +80,9 @@ def test_rollouts_form_a_run_folder_the_alignment_script_scores(tmp_path, pertur
     assert rows[0]["collected_under"] == "perturbed_expert(0.0,random)" and rows[0]["transitions"] == 24
     # Per episode: the reward's mean and its value at the last step, beside the same dense return.
     _, data, scores = alignment.load_run(out, ["pixel"], None, None)
-    assert [(r["episode"], r["dense_return"]) for r in episodes] == [(int(e["episode"]), float(e["return"])) for e in eps]
+    assert [(r["episode"], r["dense_return"]) for r in episodes] == [
+        (int(e["episode"]), float(e["return"])) for e in eps
+    ]
     m = data["episode"] == 2
     assert episodes[2]["mean"] == pytest.approx(scores["pixel"][m].mean(), abs=1e-5)
     assert episodes[2]["last"] == pytest.approx(scores["pixel"][m][-1], abs=1e-5)

@@ -15,10 +15,18 @@ def test_rows_per_orbit_and_named_camera_and_the_baseline_marks(sweep, tmp_path)
                              "corner2": cam(0.3, 0.72)}}  # fmt: skip
     rows = sweep.table(metrics, [0.0, 147.5], named={"corner": 42.3, "corner3": 146.3, "corner2": 148.4})
     assert [(r["camera"], r["azimuth"]) for r in rows if r["reward"] == "ranking"] == [
-        ("orbit000", 0.0), ("orbit147.5", 147.5), ("corner", 42.3), ("corner2", 148.4)]
+        ("orbit000", 0.0),
+        ("orbit147.5", 147.5),
+        ("corner", 42.3),
+        ("corner2", 148.4),
+    ]
     sweep.write_md(rows, tmp_path / "sweep.md", "cmd", {"corner": "yes", "corner2": "no"})
     lines = (tmp_path / "sweep.md").read_text().splitlines()
-    row = {line.split(" | ")[0].strip("| "): line for line in lines if line.startswith("| orbit") or line.startswith("| corner")}
+    row = {
+        line.split(" | ")[0].strip("| "): line
+        for line in lines
+        if line.startswith("| orbit") or line.startswith("| corner")
+    }
     assert "| 0.90 ‖ 0.70 | 0.50 |" in row["orbit000"]  # above pixel: no mark
     assert "| 0.20✗ ‖" in row["orbit147.5"] and "| corner2 | 148.4 | no |  | 7 | 0.30✗" in row["corner2"]
     views = pd.DataFrame({"azimuth": [10.0, 200.0], "elevation": [-20.0, -50.0]})

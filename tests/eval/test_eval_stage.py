@@ -27,7 +27,16 @@ def test_eval_end_to_end(trained, capsys):
     assert main(["eval", "--run", str(root / "run"), "--shards", str(shards), "--output", str(out),
                  "--counterfactuals", "2", "--rrd-clips", "2"]) == 0  # fmt: skip
     m = json.loads((out / "metrics.json").read_text())
-    expected = {"ranking", "discriminator", "hold_r", "hold_c", "rank2reward", "pixel", "random_encoder", "imagenet_lite0"}
+    expected = {
+        "ranking",
+        "discriminator",
+        "hold_r",
+        "hold_c",
+        "rank2reward",
+        "pixel",
+        "random_encoder",
+        "imagenet_lite0",
+    }
     assert set(m["models"]) == expected
     for v in m["models"].values():
         assert v["n_clips"] == 6 and v["n_counterfactuals"] == 6 * (2 + 1)  # one same-label peer each

@@ -141,7 +141,9 @@ def test_augmentation_is_per_sample_and_identity_when_off():
     from vidreward.models.encoder import Preprocess
 
     torch.manual_seed(0)
-    frames = torch.from_numpy(np.random.default_rng(0).integers(0, 255, (1, 16, 16, 3), dtype=np.uint8)).repeat(6, 1, 1, 1)
+    frames = torch.from_numpy(np.random.default_rng(0).integers(0, 255, (1, 16, 16, 3), dtype=np.uint8)).repeat(
+        6, 1, 1, 1
+    )
     pre = Preprocess(EncoderConfig(resolution=16))
     aug = pre(frames, augment=True)
     assert aug.shape == (6, 3, 16, 16)
@@ -169,7 +171,9 @@ def test_ranking_reward_anchored_on_the_episode_start():
     np.testing.assert_allclose(rank.reward(frames, goal), torch.nn.functional.logsigmoid(u).numpy(), atol=1e-5)
     disc = FrozenReward(build_model("discriminator", tiny_cfg()))
     combined = Rank2RewardCombined(rank, disc, 0.5)
-    np.testing.assert_allclose(combined.reward(frames, goal, start), anchored + 0.5 * disc.reward(frames, goal), atol=1e-5)
+    np.testing.assert_allclose(
+        combined.reward(frames, goal, start), anchored + 0.5 * disc.reward(frames, goal), atol=1e-5
+    )
 
 
 def test_frozen_reward_memo_is_keyed_by_content():
@@ -223,7 +227,13 @@ def test_spatial_pairing_compares_the_feature_maps_location_by_location(name):
     fg = fs.flip(0)
     # The same rearrangement of locations in the frame and the goal (where on screen) leaves the reward alone...
     perm = torch.cat([torch.randperm(64), 64 + torch.randperm(16)])
-    idx = torch.cat([torch.arange(c)[:, None] * 64 + perm[None, :64], c * 64 + torch.arange(c)[:, None] * 16 + perm[None, 64:] - 64], 1)
+    idx = torch.cat(
+        [
+            torch.arange(c)[:, None] * 64 + perm[None, :64],
+            c * 64 + torch.arange(c)[:, None] * 16 + perm[None, 64:] - 64,
+        ],
+        1,
+    )
     moved = lambda f: f.view(5, -1)[:, torch.cat([idx[:, :64].flatten(), idx[:, 64:].flatten()])]  # noqa: E731
     torch.testing.assert_close(model.reward_from_features(moved(fs), moved(fg)), model.reward_from_features(fs, fg))
     # ...every goal against itself is the same zero difference, so the same value...

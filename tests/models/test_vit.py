@@ -74,7 +74,9 @@ def r3m_file(tmp_path):
 @pytest.mark.parametrize("kind", ["dinov2", "r3m"])
 def test_trained_checkpoint_loads_after_the_weights_file_is_gone(tmp_path, kind):
     path = dinov2_file(tmp_path)[0] if kind == "dinov2" else r3m_file(tmp_path)
-    model = build_model("hold_r", ModelConfig(encoder=EncoderConfig(kind=kind, resolution=56, pretrained_path=str(path))))
+    model = build_model(
+        "hold_r", ModelConfig(encoder=EncoderConfig(kind=kind, resolution=56, pretrained_path=str(path)))
+    )
     ckpt = tmp_path / "best.pt"
     torch.save({"model": model.state_dict(), "model_name": "hold_r", "model_config": model.cfg.to_dict()}, ckpt)
     assert "weights" not in model.cfg.to_dict()["encoder"]

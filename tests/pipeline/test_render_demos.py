@@ -124,7 +124,9 @@ def test_tasks_per_pose_gives_each_block_of_tasks_its_own_pose_groups(tmp_path):
     shared, blocks = RenderConfig(**kw), RenderConfig(**kw, tasks_per_pose=2)
     assert [pose_block(blocks, t) for t in tasks] == [0, 0, 1, 1, 1] and pose_block(shared, "door-open-v3") == 0
     ids = lambda cfg, t, e: {v: pose for v, (pose, _) in episode_views(cfg, e, 1000 + e, t).items()}
-    assert ids(blocks, "push-v3", 3) == ids(shared, "door-open-v3", 3) == ids(shared, "push-v3", 3)  # block 0: as before
+    assert (
+        ids(blocks, "push-v3", 3) == ids(shared, "door-open-v3", 3) == ids(shared, "push-v3", 3)
+    )  # block 0: as before
     assert ids(blocks, "drawer-close-v3", 3) == ids(blocks, "door-open-v3", 3)  # one block, one pose group
     other = ids(blocks, "door-open-v3", 3)
     assert other["corner"] == "corner/p1b1" and other["v0"] == "random/p1b1v0"
@@ -132,7 +134,9 @@ def test_tasks_per_pose_gives_each_block_of_tasks_its_own_pose_groups(tmp_path):
     v_a, v_b = episode_views(blocks, 3, 7, "reach-v3")["v0"][1], episode_views(blocks, 3, 7, "door-open-v3")["v0"][1]
     assert v_a != v_b  # and other viewpoints ...
     assert camera_pose(blocks, "corner", 3, 7, "reach-v3")[1] != camera_pose(blocks, "corner", 3, 7, "door-open-v3")[1]
-    assert episode_appearance(blocks, 3, 7, "reach-v3")[1] != episode_appearance(blocks, 3, 7, "door-open-v3")[1]  # looks
+    assert (
+        episode_appearance(blocks, 3, 7, "reach-v3")[1] != episode_appearance(blocks, 3, 7, "door-open-v3")[1]
+    )  # looks
     with pytest.raises(ValueError, match="tasks-per-pose"):
         RenderConfig(output=tmp_path, tasks=tasks, tasks_per_pose=-1)
     with pytest.raises(ValueError, match="tasks-per-pose needs --poses-per-camera"):
@@ -185,7 +189,10 @@ def test_synchronised_random_views_and_appearance(tmp_path):
     for e in entries:
         if e["camera"] == "random":
             p = e["view_params"]
-            assert not lo <= p["azimuth"] <= hi and VIEW_RANGES["elevation"][0] <= p["elevation"] <= VIEW_RANGES["elevation"][1]
+            assert (
+                not lo <= p["azimuth"] <= hi
+                and VIEW_RANGES["elevation"][0] <= p["elevation"] <= VIEW_RANGES["elevation"][1]
+            )
 
 
 def test_orbit_cameras_are_the_same_fixed_views_for_every_episode(tmp_path):
@@ -198,10 +205,19 @@ def test_orbit_cameras_are_the_same_fixed_views_for_every_episode(tmp_path):
     entries = json.loads((out / "labels" / "train.json").read_text())
     assert len(entries) == 2 * 2 * 3
     orbit = [e for e in entries if e["camera"] != "corner"]
-    assert {e["camera"] for e in orbit} == {e["pose"] for e in orbit} == {e["view"] for e in orbit} == {"orbit030", "orbit147.5"}
+    assert (
+        {e["camera"] for e in orbit}
+        == {e["pose"] for e in orbit}
+        == {e["view"] for e in orbit}
+        == {"orbit030", "orbit147.5"}
+    )
     for e in orbit:  # the same camera in every episode of every task
         p = e["view_params"]
-        assert (p["azimuth"], p["elevation"], p["distance"]) == (30.0 if e["camera"] == "orbit030" else 147.5, -40.0, 1.5)
+        assert (p["azimuth"], p["elevation"], p["distance"]) == (
+            30.0 if e["camera"] == "orbit030" else 147.5,
+            -40.0,
+            1.5,
+        )
     run_shards(ShardsConfig(source="ssv2", input=out, output=tmp_path / "s", size=32))
     shards = FrameShards(tmp_path / "s")
     assert shards.clips.groupby("source_video")["num_frames"].nunique().eq(1).all()
@@ -266,7 +282,9 @@ def test_hand_views_move_with_the_hand(tmp_path):
     assert [e["view"] for e in entries] == ["h0", "h1"] and {e["camera"] for e in entries} == {"hand"}
     for e in entries:
         p = e["view_params"]
-        assert p["track"] == "hand" and HAND_VIEW_RANGES["distance"][0] <= p["distance"] <= HAND_VIEW_RANGES["distance"][1]
+        assert (
+            p["track"] == "hand" and HAND_VIEW_RANGES["distance"][0] <= p["distance"] <= HAND_VIEW_RANGES["distance"][1]
+        )
         for value, (lo, hi) in zip(p["lookat"], HAND_VIEW_RANGES["lookat_offset"]):
             assert lo <= value <= hi
 
@@ -359,7 +377,9 @@ def test_start_offset_moves_the_hands_start_and_nothing_else(tmp_path):
     shift = np.abs(b["states"][0][:3] - a["states"][0][:3])
     assert shift.max() > 0.01 and (shift < 0.1 + 0.01).all()  # the mocap reaches its target within ~5 mm
     last = rollout("drawer-close-v3", 0, 11, 4, moved, render=False)
-    np.testing.assert_allclose(last["states"][0], rollout("drawer-close-v3", 0, 11, 4, plain, render=False)["states"][0])
+    np.testing.assert_allclose(
+        last["states"][0], rollout("drawer-close-v3", 0, 11, 4, plain, render=False)["states"][0]
+    )
     with pytest.raises(ValueError, match="start-offset"):
         RenderConfig(**kw, start_offset=0.5)
 
@@ -397,7 +417,9 @@ def test_an_episode_the_expert_cannot_finish_is_a_reject_record_not_a_crash(tmp_
     stamps = [p.stat().st_mtime_ns for p in records]
     assert run_render(cfg) == [] and [p.stat().st_mtime_ns for p in records] == stamps
     # A run of other tasks into the same folder keeps these listed (the labels merge the same way).
-    other = RenderConfig(output=tmp_path, tasks=["drawer-close-v3"], episodes=1, cameras=["corner"], size=32, max_steps=1)
+    other = RenderConfig(
+        output=tmp_path, tasks=["drawer-close-v3"], episodes=1, cameras=["corner"], size=32, max_steps=1
+    )
     assert run_render(other) == []
     rejects = json.loads((tmp_path / "rejects.json").read_text())
     assert [(r["task"], r["episode"]) for r in rejects] == [("drawer-close-v3", 0), ("reach-v3", 0), ("reach-v3", 1)]
@@ -414,7 +436,11 @@ def test_frames_rendered_from_snapshots_equal_frames_rendered_while_simulating(t
                        size=32)  # fmt: skip
     replay = rollout("drawer-close-v3", 0, 11, 0, cfg, render=True)
     live = rollout("drawer-close-v3", 0, 11, 0, cfg, render=True, live=True)
-    assert replay is not None and live is not None and replay["views"].keys() == live["views"].keys() == {"corner", "v0", "h0"}
+    assert (
+        replay is not None
+        and live is not None
+        and replay["views"].keys() == live["views"].keys() == {"corner", "v0", "h0"}
+    )
     for v in live["views"]:
         a, b = np.stack(replay["frames"][v]), np.stack(live["frames"][v])
         assert len(a) >= 5 and a.shape == b.shape and (a == b).all(), v

@@ -80,8 +80,13 @@ def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, ca
                           model_steps={"ranking": 6}, **base))  # fmt: skip
     assert [r["step"] for r in rows(tmp_path / "mixed" / "ranking" / "metrics.csv")] == ["2", "4", "6"]
     assert [r["step"] for r in rows(tmp_path / "mixed" / "hold_r" / "metrics.csv")] == ["2", "4"]
-    run_train(TrainConfig(output=tmp_path / "alone", models=["ranking"], steps=6, **base))  # the same model, same budget
-    mixed, alone = rows(tmp_path / "mixed" / "ranking" / "metrics.csv"), rows(tmp_path / "alone" / "ranking" / "metrics.csv")
+    run_train(
+        TrainConfig(output=tmp_path / "alone", models=["ranking"], steps=6, **base)
+    )  # the same model, same budget
+    mixed, alone = (
+        rows(tmp_path / "mixed" / "ranking" / "metrics.csv"),
+        rows(tmp_path / "alone" / "ranking" / "metrics.csv"),
+    )
     assert [float(r["train/loss"]) for r in mixed] == pytest.approx([float(r["train/loss"]) for r in alone], rel=1e-5)
     with pytest.raises(ValueError, match="--model-steps names rankin;"):
         TrainConfig(shards=root, output=tmp_path / "x", model_steps={"rankin": 6})
@@ -126,8 +131,14 @@ def test_model_pairing_gives_one_model_its_own_pairing(shards, tmp_path, capsys)
     run_train(TrainConfig(output=tmp_path / "alone", models=["hold_r"], pairing="early_concat", **base))
     saved = lambda run, m: yaml.safe_load((tmp_path / run / m / "config.yaml").read_text())["model_config"]["pairing"]
     assert saved("mixed", "hold_r") == "early_concat" and saved("mixed", "ranking") == "concat"
-    assert load_reward(tmp_path / "mixed" / "hold_r").model.early and not load_reward(tmp_path / "mixed" / "ranking").model.early
-    mixed, alone = rows(tmp_path / "mixed" / "hold_r" / "metrics.csv"), rows(tmp_path / "alone" / "hold_r" / "metrics.csv")
+    assert (
+        load_reward(tmp_path / "mixed" / "hold_r").model.early
+        and not load_reward(tmp_path / "mixed" / "ranking").model.early
+    )
+    mixed, alone = (
+        rows(tmp_path / "mixed" / "hold_r" / "metrics.csv"),
+        rows(tmp_path / "alone" / "hold_r" / "metrics.csv"),
+    )
     assert [float(r["train/loss"]) for r in mixed] == pytest.approx([float(r["train/loss"]) for r in alone], rel=1e-5)
     with pytest.raises(ValueError, match="--model-pairing names hold;"):
         TrainConfig(shards=root, output=tmp_path / "x", model_pairing={"hold": "early"})
@@ -152,16 +163,25 @@ def test_shared_draw_for_named_models_only(shards, tmp_path, caplog):
     run_train(TrainConfig(output=tmp_path / "named", models=["ranking", "hold_r"], shared_draw=["hold_r"], **base))
     run_train(TrainConfig(output=tmp_path / "all", models=["hold_r"], shared_draw=True, **base))
     run_train(TrainConfig(output=tmp_path / "none", models=["hold_r"], **base))
-    drawn = lambda run, m: yaml.safe_load((tmp_path / run / m / "config.yaml").read_text())["model_config"]["encoder"]["shared_draw"]
+    drawn = lambda run, m: yaml.safe_load((tmp_path / run / m / "config.yaml").read_text())["model_config"]["encoder"][
+        "shared_draw"
+    ]
     assert drawn("named", "hold_r") is True and drawn("named", "ranking") is False
-    assert load_reward(tmp_path / "named" / "hold_r").model.aligned and not load_reward(tmp_path / "named" / "ranking").model.aligned
+    assert (
+        load_reward(tmp_path / "named" / "hold_r").model.aligned
+        and not load_reward(tmp_path / "named" / "ranking").model.aligned
+    )
     loss = lambda run: [float(r["train/loss"]) for r in rows(tmp_path / run / "hold_r" / "metrics.csv")]
-    assert loss("named") == pytest.approx(loss("all"), rel=1e-5) and loss("named") != pytest.approx(loss("none"), rel=1e-5)
+    assert loss("named") == pytest.approx(loss("all"), rel=1e-5) and loss("named") != pytest.approx(
+        loss("none"), rel=1e-5
+    )
     # a resume may name the draw for a model it adds, not change it for a model already trained
     run_train(TrainConfig(output=tmp_path / "none", models=["hold_r", "ranking"], shared_draw=["ranking"], resume=True,
                           **base))  # fmt: skip
     assert drawn("none", "ranking") is True and drawn("none", "hold_r") is False
-    with pytest.raises(ValueError, match="hold_r/last.pt was trained with --shared-draw not given .now given.; resume with"):
+    with pytest.raises(
+        ValueError, match="hold_r/last.pt was trained with --shared-draw not given .now given.; resume with"
+    ):
         run_train(TrainConfig(output=tmp_path / "none", models=["hold_r"], shared_draw=True, resume=True, **base))
     with pytest.raises(ValueError, match="^--shared-draw names hold;"):
         TrainConfig(shards=root, output=tmp_path / "x", shared_draw=["hold"])
@@ -176,6 +196,7 @@ def test_shared_draw_for_named_models_only(shards, tmp_path, caplog):
     with caplog.at_level("WARNING"):
         run_train(TrainConfig(output=tmp_path / "idle", models=["hold_r"], shared_draw=["ranking"], **base))
     assert "--shared-draw ranking: not trained in this run (--models hold_r); ignored" in caplog.text
+
     def parsed(*flags):  # the CLI: a bare flag is every model, a list names them
         argv = ["train", "--shards", str(root), "--output", str(tmp_path / "y"), *flags]
         return build_parser(argv)[0].parse_args(argv).shared_draw
@@ -186,8 +207,14 @@ def test_shared_draw_for_named_models_only(shards, tmp_path, caplog):
 
 def test_jobs_train_models_in_parallel_processes_exactly_as_one_after_another(shards, tmp_path):
     root, _ = shards
-    base = dict(shards=root, models=["ranking", "discriminator", "hold_r"], steps=4, model_steps={"hold_r": 6},
-                val_every=2, **{**TINY, "num_workers": 1})  # fmt: skip  (each process has its loader worker)
+    base = dict(
+        shards=root,
+        models=["ranking", "discriminator", "hold_r"],
+        steps=4,
+        model_steps={"hold_r": 6},
+        val_every=2,
+        **{**TINY, "num_workers": 1},
+    )  # each process has its loader worker
     seq = run_train(TrainConfig(output=tmp_path / "seq", **base))
     par = run_train(TrainConfig(output=tmp_path / "par", jobs=2, **base))
     assert [r["model"] for r in par] == ["ranking", "discriminator", "hold_r"]  # in --models order

@@ -38,7 +38,7 @@ def episodes(tmp_path_factory):
             env.close()
         cid = rec["entries"][0]["id"]
         stored = shards.frames(cid)
-        out.append((cid, stored, np.stack(replay)[:: 8][: len(stored)]))  # 80 Hz steps, frames at 10 fps
+        out.append((cid, stored, np.stack(replay)[::8][: len(stored)]))  # 80 Hz steps, frames at 10 fps
     return root, out
 
 

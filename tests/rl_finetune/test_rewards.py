@@ -60,7 +60,9 @@ def test_random_encoder_reward_is_built_frozen_and_leaves_the_callers_rng_alone(
     r = fn.base(frames_of([0, 40, 255]), np.zeros(3), np.zeros(3, bool))
     assert r[:2].mean() == pytest.approx(-1 / 3, rel=1e-4) and r[2] == pytest.approx(0.0, abs=1e-6)
     again = frozen_reward(RewardSpec("random_encoder"), goal, 16)  # the same weights every time
-    np.testing.assert_allclose(again.baseline.reward(frames_of([0, 40]), goal), fn.baseline.reward(frames_of([0, 40]), goal))
+    np.testing.assert_allclose(
+        again.baseline.reward(frames_of([0, 40]), goal), fn.baseline.reward(frames_of([0, 40]), goal)
+    )
     with pytest.raises(ValueError, match="needs its baseline distance"):
         RewardFunction(RewardSpec("random_encoder"), goal=goal)
 

@@ -106,7 +106,9 @@ def test_state_runs_with_simulator_rewards_render_only_the_recorded_evaluation(t
     frames = rec.view(index="step", contents="/episodes/0/frame").select().read_all()
     assert frames.num_rows == 50  # a frame per step of the rendered final evaluation
     forced = tmp_path / "forced"
-    assert main(["rl", *COMMON, "--steps", "100", "--reward", "oracle", "--always-render", "--output", str(forced)]) == 0
+    assert (
+        main(["rl", *COMMON, "--steps", "100", "--reward", "oracle", "--always-render", "--output", str(forced)]) == 0
+    )
     assert np.load(forced / "replay.npz")["next_frame"].shape[1:] == (32, 32, 3)
 
 

@@ -65,6 +65,7 @@ def resize_frames(frames: np.ndarray, size: int) -> np.ndarray:
         return frames
     import torch  # here, not at import: the shard stage uses this module and must start without torch
     import torch.nn.functional as F
+
     x = torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2).float()
     x = F.interpolate(x, size=(size, size), mode="bilinear", antialias=True, align_corners=False)
     return x.round_().clamp_(0, 255).to(torch.uint8).permute(0, 2, 3, 1).contiguous().numpy()

@@ -20,7 +20,9 @@ class FeatureDistance:
     def encode(self, frames) -> torch.Tensor:
         x = np.asarray(frames)
         x = torch.from_numpy(np.ascontiguousarray(x[None] if x.ndim == 3 else x))
-        return torch.cat([self.features(self.pre(x[i : i + self.batch_size])) for i in range(0, len(x), self.batch_size)])
+        return torch.cat(
+            [self.features(self.pre(x[i : i + self.batch_size])) for i in range(0, len(x), self.batch_size)]
+        )
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError

@@ -237,17 +237,33 @@ def metrics_for(curves: list[dict]) -> dict:
     per_clip = {
         "voc": ([value_order_correlation(t) for t in true], None),
         "voc_other_goal": ([np.mean([value_order_correlation(h) for h in hs]) if hs else np.nan for hs in hard], None),
-        "cross_view_voc": ([np.mean([value_order_correlation(x) for x in xs]) if len(xs) else np.nan
-                            for xs in (c.get("cross", []) for c in curves)], None),
+        "cross_view_voc": (
+            [
+                np.mean([value_order_correlation(x) for x in xs]) if len(xs) else np.nan
+                for xs in (c.get("cross", []) for c in curves)
+            ],
+            None,
+        ),
         "cf_auroc": ([per_clip_paired_auroc(t, c) for t, c in zip(true, cf)], None),
         "cf_auroc_same_label": ([per_clip_paired_auroc(t, h) for t, h in zip(true, hard)], None),
         "cf_margin": ([per_clip_margin(t, c) / scale for t, c in zip(true, cf)], None),
         "misorder_rate": ([m / n if n else np.nan for m, n in misorder], [n for _, n in misorder]),
-        "progress_corr": ([progress_correlation(c["true"], c["progress"]) if c.get("progress") is not None
-                           else np.nan for c in curves], None),
-        "progress_corr_other_goal": ([np.mean([progress_correlation(h, c["progress"]) for h in c["hard"]])
-                                      if c.get("progress") is not None and len(c["hard"]) else np.nan
-                                      for c in curves], None),
+        "progress_corr": (
+            [
+                progress_correlation(c["true"], c["progress"]) if c.get("progress") is not None else np.nan
+                for c in curves
+            ],
+            None,
+        ),
+        "progress_corr_other_goal": (
+            [
+                np.mean([progress_correlation(h, c["progress"]) for h in c["hard"]])
+                if c.get("progress") is not None and len(c["hard"])
+                else np.nan
+                for c in curves
+            ],
+            None,
+        ),
     }
     out: dict = {}
     for key, (values, weights) in per_clip.items():

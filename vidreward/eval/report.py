@@ -23,7 +23,11 @@ LOWER_IS_BETTER = {"misorder_rate"}
 BASELINE_NAMES = tuple(BASELINES)
 # One colour per kind of goal in every plot: the true goal bold blue, same-task goals orange, other-task grey.
 GOAL_KEY = "true goal (bold blue), same-task goals (orange), other-task goals (grey)"
-GOAL_STYLE = {"true_goal": ((31, 119, 180), 3.0), "same_task": ((255, 127, 14), 1.2), "other_task": ((150, 150, 150), 1.0)}
+GOAL_STYLE = {
+    "true_goal": ((31, 119, 180), 3.0),
+    "same_task": ((255, 127, 14), 1.2),
+    "other_task": ((150, 150, 150), 1.0),
+}
 
 
 def _entity(clip_id: str) -> str:
@@ -45,9 +49,17 @@ def write_rrd(path: Path, result: dict, n_clips: int) -> list[str]:
     tabs = [
         rrb.Horizontal(
             rrb.Spatial2DView(origin=f"{_entity(c)}/frame", name="frames"),
-            rrb.Grid(*[rrb.TimeSeriesView(origin=f"{_entity(c)}/reward/{m}", name=f"{m}: {GOAL_KEY}",
-                                          plot_legend=rrb.PlotLegend(visible=False)) for m in models],
-                     grid_columns=cols),  # fmt: skip
+            rrb.Grid(
+                *[
+                    rrb.TimeSeriesView(
+                        origin=f"{_entity(c)}/reward/{m}",
+                        name=f"{m}: {GOAL_KEY}",
+                        plot_legend=rrb.PlotLegend(visible=False),
+                    )
+                    for m in models
+                ],
+                grid_columns=cols,
+            ),
             column_shares=[1, 3],
             name=c,
         )
@@ -176,7 +188,9 @@ def cell(models: dict, model: str, key: str) -> str:
     if v is None or not np.isfinite(_num(v)):
         return "n/a"
     ci = models[model].get(f"{key}_ci")
-    text = f"{v:.3f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci and ci[0] is not None and np.isfinite(_num(ci[0])) else "")
+    text = f"{v:.3f}" + (
+        f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci and ci[0] is not None and np.isfinite(_num(ci[0])) else ""
+    )
     return text + (" ✗" if not_above_baseline(models, model, key) else "")
 
 
@@ -196,12 +210,14 @@ def table(models: dict) -> list[str]:
     return lines
 
 
-PROGRESS_NOTE = (" `progress_corr` ranks each reward against the clip's own reward at each frame (rendered "
-                 "Meta-World clips: the simulator's shaped reward, the one RL's `oracle` uses; LeRobot datasets: "
-                 "their `next.reward`; true goal, `_other_goal`: another episode's goal), and `task_reward` is that "
-                 "reward scored as a model: privileged, goal-blind (its cf metrics are 0.5 by construction), shaped "
-                 "rather than an exact progress measure (Meta-World drawer-close's stays near 0 until the drawer "
-                 "shuts).")
+PROGRESS_NOTE = (
+    " `progress_corr` ranks each reward against the clip's own reward at each frame (rendered "
+    "Meta-World clips: the simulator's shaped reward, the one RL's `oracle` uses; LeRobot datasets: "
+    "their `next.reward`; true goal, `_other_goal`: another episode's goal), and `task_reward` is that "
+    "reward scored as a model: privileged, goal-blind (its cf metrics are 0.5 by construction), shaped "
+    "rather than an exact progress measure (Meta-World drawer-close's stays near 0 until the drawer "
+    "shuts)."
+)
 
 
 def has_progress(models: dict) -> bool:

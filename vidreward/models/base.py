@@ -36,7 +36,9 @@ class ModelConfig:
     neg_window_s: float = 0.4  # HOLD-C negatives beyond this many seconds
     embed_dim: int = 32  # HOLD-C embedding size
     anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
-    pairing: str = "concat"  # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
+    pairing: str = (
+        "concat"  # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
+    )
     # | early (the frame and its goal stacked as one 6-channel image into the conv encoder) | early_concat (both)
     # | spatial (per-location differences of the conv encoder's feature maps, averaged over the image: LPIPS-like)
 
@@ -44,9 +46,13 @@ class ModelConfig:
         if self.pairing not in PAIRINGS:
             raise ValueError(f"pairing must be one of {', '.join(PAIRINGS)}, got {self.pairing!r}")
         if self.pairing.startswith("early") and self.encoder.kind != "conv":
-            raise ValueError(f"--pairing {self.pairing} needs --encoder conv (a pretrained {self.encoder.kind} trunk takes 3-channel frames)")
+            raise ValueError(
+                f"--pairing {self.pairing} needs --encoder conv (a pretrained {self.encoder.kind} trunk takes 3-channel frames)"
+            )
         if self.pairing == "spatial" and self.encoder.kind != "conv":
-            raise ValueError(f"--pairing spatial needs --encoder conv (it compares the conv encoder's feature maps, not {self.encoder.kind}'s)")
+            raise ValueError(
+                f"--pairing spatial needs --encoder conv (it compares the conv encoder's feature maps, not {self.encoder.kind}'s)"
+            )
 
     def to_dict(self) -> dict:
         d = asdict(replace(self, encoder=replace(self.encoder, weights=None)))

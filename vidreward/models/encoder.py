@@ -54,7 +54,9 @@ class EncoderConfig:
         if self.kind == "r3m" and needs_file:
             raise ValueError("--encoder r3m needs --pretrained-path (an R3M checkpoint such as model.pt)")
         if self.kind == "dinov2" and needs_file:
-            raise ValueError("--encoder dinov2 needs --pretrained-path (a DINOv2 state_dict such as dinov2_vits14_pretrain.pth)")
+            raise ValueError(
+                "--encoder dinov2 needs --pretrained-path (a DINOv2 state_dict such as dinov2_vits14_pretrain.pth)"
+            )
         if not 0.0 <= self.rotate <= 180.0:
             raise ValueError(f"--rotate must be in [0, 180] degrees, got {self.rotate}")
         if not 0.0 <= self.hflip <= 1.0:

@@ -60,6 +60,7 @@ def _render_demos(p: argparse.ArgumentParser):
     p.add_argument("--tasks-per-pose", type=int, default=0,
                    help="with --poses-per-camera: each block of N tasks (in --tasks order) gets its own K pose groups "
                         "(more viewpoints and looks); 0: all tasks share them")  # fmt: skip
+
     def speed_range(text: str) -> tuple[float, ...]:  # named: argparse shows it in "invalid speed_range value"
         return tuple(float(v) for v in _csv(text))
 
@@ -70,11 +71,16 @@ def _render_demos(p: argparse.ArgumentParser):
                    help="per-episode offset (m, each axis U(-o, o)) of the hand's start position")  # fmt: skip
     p.add_argument("--start-anywhere", action="store_true",
                    help="the hand starts at a uniform point of the workspace (START_BOX), not at the task's start")  # fmt: skip
-    p.add_argument("--views", type=int, default=0,
-                   help="also render V random free-camera views per episode (ranges: VIEW_RANGES; per pose group)")
+    p.add_argument(
+        "--views",
+        type=int,
+        default=0,
+        help="also render V random free-camera views per episode (ranges: VIEW_RANGES; per pose group)",
+    )
     p.add_argument("--hand-views", type=int, default=0,
                    help="also render H random hand-carried views per episode, cameras moving with the end effector "
                         "like egocentric and wrist cameras (ranges: HAND_VIEW_RANGES; per pose group)")  # fmt: skip
+
     def azimuths(text: str) -> tuple[float, ...]:  # named for argparse's "invalid azimuths value"
         return tuple(float(v) for v in _csv(text))
 
@@ -113,8 +119,10 @@ def _render_demos(p: argparse.ArgumentParser):
         _check_writable(cfg.output)
         records = run_render(cfg)
         clips = sum(len(r["entries"]) for r in records)
-        print(f"render-demos: {len(records)} episodes, {clips} clips -> {cfg.output}"
-              f" ({len(cfg.tasks) * cfg.episodes - len(records)} rejected, listed in rejects.json)")
+        print(
+            f"render-demos: {len(records)} episodes, {clips} clips -> {cfg.output}"
+            f" ({len(cfg.tasks) * cfg.episodes - len(records)} rejected, listed in rejects.json)"
+        )
 
     return run
 

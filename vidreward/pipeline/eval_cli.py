@@ -16,8 +16,12 @@ def _eval(p):
     p.add_argument("--output", type=Path, required=True)
     p.add_argument("--split", default="val", choices=["val", "test", "all"])
     p.add_argument("--models", type=_csv, default=None, help="model folders of the run (default: all)")
-    p.add_argument("--baselines", type=_csv, default=None,
-                   help=f"references trained on nothing of ours, scored like the models (default: all: {', '.join(BASELINES)})")
+    p.add_argument(
+        "--baselines",
+        type=_csv,
+        default=None,
+        help=f"references trained on nothing of ours, scored like the models (default: all: {', '.join(BASELINES)})",
+    )
     p.add_argument("--clips", type=int, default=None, help="evaluate at most N clips")
     p.add_argument("--counterfactuals", type=int, default=3, help="K goals of each kind per clip")
     p.add_argument("--seed", type=int, default=0)
@@ -40,9 +44,11 @@ def _eval(p):
         write_outputs(cfg.output, result, cfg.rrd_clips, cfg.plot_clips)
         fmt = lambda v: "  n/a" if v is None else f"{v:.3f}"
         for name, m in result["metrics"]["models"].items():
-            print(f"eval: {name:15s} voc {fmt(m['voc'])}  voc_other_goal {fmt(m['voc_other_goal'])}  cf_auroc "
-                  f"{fmt(m['cf_auroc'])}  same-task {fmt(m['cf_auroc_same_label'])}  misorder {fmt(m['misorder_rate'])}"
-                  + (f"  progress {fmt(m['progress_corr'])}" if m.get("progress_corr") is not None else ""))
+            print(
+                f"eval: {name:15s} voc {fmt(m['voc'])}  voc_other_goal {fmt(m['voc_other_goal'])}  cf_auroc "
+                f"{fmt(m['cf_auroc'])}  same-task {fmt(m['cf_auroc_same_label'])}  misorder {fmt(m['misorder_rate'])}"
+                + (f"  progress {fmt(m['progress_corr'])}" if m.get("progress_corr") is not None else "")
+            )
         for note in result["metrics"]["notes"]:
             print(f"eval: note: {note}")
         print(f"eval: {json.dumps(str(cfg.output / 'report.md'))[1:-1]}, rerun {cfg.output / 'reward_curves.rrd'}")

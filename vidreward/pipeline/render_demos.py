@@ -163,27 +163,44 @@ class RenderConfig:
         self.orbit = tuple(float(a) for a in self.orbit)
         bad = [f"{a:g}" for a in self.orbit if not 0.0 <= a < 360.0]
         if bad or len(set(self.orbit)) != len(self.orbit):
-            raise ValueError(f"--orbit takes distinct azimuths in [0, 360) degrees, got {','.join(f'{a:g}' for a in self.orbit)}")
-        given = [f for f, v in (("--orbit-elevation", self.orbit_elevation), ("--orbit-distance", self.orbit_distance),
-                                ("--orbit-fovy", self.orbit_fovy)) if v is not None]
+            raise ValueError(
+                f"--orbit takes distinct azimuths in [0, 360) degrees, got {','.join(f'{a:g}' for a in self.orbit)}"
+            )
+        given = [
+            f
+            for f, v in (
+                ("--orbit-elevation", self.orbit_elevation),
+                ("--orbit-distance", self.orbit_distance),
+                ("--orbit-fovy", self.orbit_fovy),
+            )
+            if v is not None
+        ]
         if given and not self.orbit:
-            raise ValueError(f"{' and '.join(given)} {'needs' if len(given) == 1 else 'need'} --orbit AZ,... "
-                             "(without orbit cameras it would be ignored)")
+            raise ValueError(
+                f"{' and '.join(given)} {'needs' if len(given) == 1 else 'need'} --orbit AZ,... "
+                "(without orbit cameras it would be ignored)"
+            )
         self.orbit_elevation = ORBIT_ELEVATION if self.orbit_elevation is None else float(self.orbit_elevation)
         self.orbit_distance = ORBIT_DISTANCE if self.orbit_distance is None else float(self.orbit_distance)
         if not -90.0 < self.orbit_elevation < 0.0 or not 0.1 <= self.orbit_distance <= 5.0:
-            raise ValueError("--orbit-elevation must be in (-90, 0) degrees and --orbit-distance in [0.1, 5] m, got "
-                             f"{self.orbit_elevation:g} and {self.orbit_distance:g}")
+            raise ValueError(
+                "--orbit-elevation must be in (-90, 0) degrees and --orbit-distance in [0.1, 5] m, got "
+                f"{self.orbit_elevation:g} and {self.orbit_distance:g}"
+            )
         if self.orbit_fovy is not None and not 1.0 <= self.orbit_fovy <= 170.0:  # View's own bound, named by flag
             raise ValueError(f"--orbit-fovy must be in [1, 170] degrees, got {self.orbit_fovy:g}")
         if self.fps <= 0 or abs(CONTROL_HZ / self.fps - round(CONTROL_HZ / self.fps)) > 1e-6:
-            raise ValueError(f"--fps must divide the {CONTROL_HZ:g} Hz control rate (80, 40, 20, 16, 10, ...), got {self.fps}")
+            raise ValueError(
+                f"--fps must divide the {CONTROL_HZ:g} Hz control rate (80, 40, 20, 16, 10, ...), got {self.fps}"
+            )
         if self.tail_steps < CONTROL_HZ / self.fps:
             raise ValueError(f"--fps {self.fps:g} keeps no frame after success with {self.tail_steps} tail steps")
         if self.lerobot is not None and self.fps != CONTROL_HZ:
             raise ValueError(f"--lerobot records every control step: use --fps {CONTROL_HZ:g} with it")
         if self.episodes_per_pose is not None and not self.poses_per_camera:
-            raise ValueError("--episodes-per-pose needs --poses-per-camera K (without K every episode has its own poses)")
+            raise ValueError(
+                "--episodes-per-pose needs --poses-per-camera K (without K every episode has its own poses)"
+            )
         if self.episodes_per_pose is None:
             self.episodes_per_pose = 2
         if self.poses_per_camera < 0 or self.episodes_per_pose < 1:
@@ -323,7 +340,9 @@ def write_webm(path: Path, frames: list[np.ndarray], fps: float) -> None:
 START_BOX = ((-0.45, 0.45, 0.1), (0.45, 0.95, 0.45))
 
 
-def offset_hand_start(env, offset: float, rng: np.random.Generator, anywhere: bool = False, shrink: float = 1.0) -> None:
+def offset_hand_start(
+    env, offset: float, rng: np.random.Generator, anywhere: bool = False, shrink: float = 1.0
+) -> None:
     """Move the hand's reset position (``hand_init_pos``, where ``reset`` drives the mocap): by U(-offset, offset)
     per axis, or (``anywhere``) to a uniform point of START_BOX, in both cases ``shrink`` of the way from the task's
     own start (retries move back towards it) and clipped to the task's mocap box; nothing when neither is asked.

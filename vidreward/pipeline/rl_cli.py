@@ -37,22 +37,54 @@ def _rl(p):
         "utd": "gradient updates per env step", "alpha": "Rank2Reward Eq. 5 weight of the D term",
         "init_temperature": "SAC: the entropy temperature before it is tuned",
     }  # fmt: skip
-    for name in ("steps", "seed", "num_envs", "horizon", "size", "render_size", "batch_size", "seed_steps", "n_step",
-                 "disc_every", "disc_resolution", "eval_every", "eval_episodes", "log_every", "threads",
-                 "utd", "gamma", "alpha", "init_temperature"):  # fmt: skip  (int or float, as the field's default)
+    for name in (
+        "steps",
+        "seed",
+        "num_envs",
+        "horizon",
+        "size",
+        "render_size",
+        "batch_size",
+        "seed_steps",
+        "n_step",
+        "disc_every",
+        "disc_resolution",
+        "eval_every",
+        "eval_episodes",
+        "log_every",
+        "threads",
+        "utd",
+        "gamma",
+        "alpha",
+        "init_temperature",
+    ):  # int or float, as the field's default
         p.add_argument("--" + name.replace("_", "-"), type=type(d[name].default), default=d[name].default,
                        help=f"{helps.get(name, '')} (default {d[name].default})".lstrip())  # fmt: skip
     p.add_argument("--camera", default="corner", help="the camera the agent and reward see")
-    p.add_argument("--critic-layer-norm", action="store_true",
-                   help="SAC: a LayerNorm in each hidden layer of the critics (RLPD's stabiliser)")
+    p.add_argument(
+        "--critic-layer-norm",
+        action="store_true",
+        help="SAC: a LayerNorm in each hidden layer of the critics (RLPD's stabiliser)",
+    )
     p.add_argument("--plus-sparse", action="store_true", help="add the sparse success reward (HOLD's setting)")
-    p.add_argument("--always-render", action="store_true",
-                   help="render every training step even where the reward and agent use no pixels (speed comparisons)")
-    p.add_argument("--no-eval-learned-return", dest="eval_learned_return", action="store_false",
-                   help="render only the last evaluation (the others report success and env return; faster)")
+    p.add_argument(
+        "--always-render",
+        action="store_true",
+        help="render every training step even where the reward and agent use no pixels (speed comparisons)",
+    )
+    p.add_argument(
+        "--no-eval-learned-return",
+        dest="eval_learned_return",
+        action="store_false",
+        help="render only the last evaluation (the others report success and env return; faster)",
+    )
     p.add_argument("--device", default="cpu", help="cpu or cuda[:k] (learner and reward models)")
-    p.add_argument("--export-lerobot", type=Path, default=None,
-                   help="write the last evaluation's episodes as a LeRobot dataset here (a new folder)")
+    p.add_argument(
+        "--export-lerobot",
+        type=Path,
+        default=None,
+        help="write the last evaluation's episodes as a LeRobot dataset here (a new folder)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the run in --output from its checkpoint")
 
     def run(a):

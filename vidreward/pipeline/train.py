@@ -86,7 +86,9 @@ class TrainConfig:
     shared_draw: bool | list[str] = False  # one augmentation draw per partner pair of clips (frames, goals, start
     # frames): True for every goal-conditioned model, or a list of the models that train with it (e.g. ["hold_r"])
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
-    pairing: str = "concat"  # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
+    pairing: str = (
+        "concat"  # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
+    )
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
     model_pairing: dict[str, str] = field(default_factory=dict)  # per-model pairing, e.g. {"hold_r": "early_concat"}
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
@@ -143,8 +145,11 @@ class TrainConfig:
             raise ValueError(f"--shared-draw with --pairing {early[0]}: early fusion already augments each frame "
                              "with its goal in one draw")  # fmt: skip
         if self.cross_view_prob > 0 and "spatial" in {self.pairing, *self.model_pairing.values()}:
-            log.warning("--pairing spatial compares pixel-aligned images; --cross-view-prob %g gives it goals from "
-                        "another camera (use --cross-view-prob 0)", self.cross_view_prob)
+            log.warning(
+                "--pairing spatial compares pixel-aligned images; --cross-view-prob %g gives it goals from "
+                "another camera (use --cross-view-prob 0)",
+                self.cross_view_prob,
+            )
         if self.precision not in PRECISIONS:
             raise ValueError(f"--precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.precision == "auto":
@@ -172,12 +177,18 @@ class TrainConfig:
         except ValueError as err:  # ModelConfig names --pairing; say which flag the pairing came from
             if model not in self.model_pairing:
                 raise
-            raise ValueError(str(err).replace(f"--pairing {pairing}", f"--model-pairing {model}={pairing}", 1)) from None
+            raise ValueError(
+                str(err).replace(f"--pairing {pairing}", f"--model-pairing {model}={pairing}", 1)
+            ) from None
 
 
 FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
 # field: (switch, value it sets)
-SWITCHES = {"augment": ("--no-augment", False), "finetune": ("--finetune", True), "shared_draw": ("--shared-draw", True)}
+SWITCHES = {
+    "augment": ("--no-augment", False),
+    "finetune": ("--finetune", True),
+    "shared_draw": ("--shared-draw", True),
+}
 
 
 def _flag_change(field: str, was, now) -> str:
@@ -320,8 +331,14 @@ def _dist_info() -> tuple[int, int, int]:
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
 
 
-def train_model(name: str, cfg: TrainConfig, shards: FrameShards, train_ids: list[str], val_ids: list[str],
-                bar_position: int | None = None) -> dict:
+def train_model(
+    name: str,
+    cfg: TrainConfig,
+    shards: FrameShards,
+    train_ids: list[str],
+    val_ids: list[str],
+    bar_position: int | None = None,
+) -> dict:
     rank, world, local_rank = _dist_info()
     device = cfg.device
     if device == "cuda" and world > 1:
@@ -434,7 +451,9 @@ def _train_one(args: tuple) -> dict:
     return train_model(name, cfg, FrameShards(cfg.shards), train_ids, val_ids, bar_position=position)
 
 
-def train_in_processes(cfg: TrainConfig, jobs: int, train_ids: list[str], val_ids: list[str], threads: int) -> list[dict]:
+def train_in_processes(
+    cfg: TrainConfig, jobs: int, train_ids: list[str], val_ids: list[str], threads: int
+) -> list[dict]:
     """Train the models ``jobs`` at a time, one spawned process each, longest budget first (so the longest
     model never waits at the end); results in ``cfg.models`` order. Each model's run is the one a
     sequential run gives: its batches depend only on (seed, step), its initial weights on the seed."""
@@ -478,7 +497,9 @@ def run_train(cfg: TrainConfig) -> list[dict]:
                             ("--shared-draw", listed)):  # fmt: skip
         idle = [m for m in per_model if m not in cfg.models]
         if idle and rank == 0:
-            log.warning("%s %s: not trained in this run (--models %s); ignored", flag, ",".join(idle), ",".join(cfg.models))
+            log.warning(
+                "%s %s: not trained in this run (--models %s); ignored", flag, ",".join(idle), ",".join(cfg.models)
+            )
     shards = FrameShards(cfg.shards)
     train_ids, val_ids = split_clips(shards, cfg.holdout_labels, cfg.val_fraction, cfg.seed)
     if len(train_ids) < 2:

@@ -53,7 +53,11 @@ def _train(p):
     p.add_argument("--encoder", default=d["encoder"].default, choices=list(ENCODERS),
                    help="conv: from scratch; efficientnet_lite0: ImageNet weights from its PyPI wheel; resnet18|resnet50|"
                         "r3m, dinov2: weights from --pretrained-path. Pretrained trunks are frozen (features cached) unless --finetune")  # fmt: skip
-    p.add_argument("--pretrained-path", default=None, help="local weights: torchvision state_dict (resnet*), R3M model.pt, DINOv2 *_pretrain.pth")
+    p.add_argument(
+        "--pretrained-path",
+        default=None,
+        help="local weights: torchvision state_dict (resnet*), R3M model.pt, DINOv2 *_pretrain.pth",
+    )
     p.add_argument("--finetune", action="store_true", help="train the pretrained trunk too (no feature cache)")
     p.add_argument("--no-augment", action="store_true")
     p.add_argument("--rotate", type=float, default=d["rotate"].default, metavar="DEG",

@@ -86,7 +86,14 @@ class Collector:
         stack = [frame] * self.frame_stack
         res = EpisodeResult(np.zeros(E, bool), np.zeros(E), np.zeros(E))
         if record:
-            res.record = {"states": [state], "frames": [frame], "actions": [], "env_reward": [], "learned": [], "success": []}
+            res.record = {
+                "states": [state],
+                "frames": [frame],
+                "actions": [],
+                "env_reward": [],
+                "learned": [],
+                "success": [],
+            }
         for t in range(self.horizon):
             t0 = time.perf_counter()
             action = policy(self.obs(state, stack))

@@ -60,7 +60,9 @@ def _worker(conn, spec: EnvSpec, index: int) -> None:
             elif cmd == "step":
                 action, want_frame = data
                 obs, reward, _, _, info = env.step(np.asarray(action, np.float32))
-                conn.send((obs.astype(np.float32), float(reward), bool(info["success"]), render() if want_frame else None))
+                conn.send(
+                    (obs.astype(np.float32), float(reward), bool(info["success"]), render() if want_frame else None)
+                )
             elif cmd == "close":
                 break
     finally:

@@ -25,7 +25,9 @@ def expert_clips(shard_dirs: list[Path], task: str, camera: str, size: int) -> t
         for _, row in sel.iterrows():
             jitter = float(row["jitter"]) if "jitter" in row and row["jitter"] == row["jitter"] else 0.0
             held_out = row["split"] in ("validation", "val", "test")  # not trained on
-            clips.append((jitter, 0 if held_out else 1, row["clip_id"], resize_frames(shards.frames(row["clip_id"]), size)))
+            clips.append(
+                (jitter, 0 if held_out else 1, row["clip_id"], resize_frames(shards.frames(row["clip_id"]), size))
+            )
     if not clips:
         raise ValueError(f"no expert clips of task {task} from camera {camera} in {', '.join(map(str, shard_dirs))}")
     clips = [c for c in clips if c[0] == 0] or clips

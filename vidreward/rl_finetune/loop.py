@@ -132,7 +132,9 @@ def check_resumable(cfg: RLConfig) -> None:
     if not path.exists():
         return
     saved, now = yaml.safe_load(path.read_text()), config_record(cfg)
-    changed = [f"{k} {saved[k]!r} -> {now[k]!r}" for k in saved if k in now and k not in RESUMABLE and saved[k] != now[k]]
+    changed = [
+        f"{k} {saved[k]!r} -> {now[k]!r}" for k in saved if k in now and k not in RESUMABLE and saved[k] != now[k]
+    ]
     if changed:
         raise ValueError(f"--resume with other settings than the run in {cfg.output}: {', '.join(changed)}")
 
