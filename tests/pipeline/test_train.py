@@ -73,6 +73,49 @@ def test_all_models_serve_through_load_reward(shards, tmp_path):
         load_reward(tmp_path / "nothing")
 
 
+def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
+    from vidreward.eval.evaluate import discover_models, torch_models
+
+    root, clips = shards
+    run = tmp_path / "run"
+    cfg = TrainConfig(shards=root, output=run, models=["hold_r", "ranking"], ensemble={"hold_r": 3}, steps=4,
+                      val_every=2, seed=5, **TINY)  # fmt: skip
+    results = run_train(cfg)
+    assert [r["model"] for r in results] == ["hold_r", "ranking", "hold_r-seed6", "hold_r-seed7"]
+    seeds = [yaml.safe_load((run / f / "config.yaml").read_text())["train"]["seed"] for f in
+             ("hold_r", "hold_r-seed6", "hold_r-seed7")]  # fmt: skip
+    assert seeds == [5, 6, 7]
+    spec = yaml.safe_load((run / "hold_r-ens" / "spec.yaml").read_text())
+    assert spec["kind"] == "ensemble" and spec["members"] == ["../hold_r", "../hold_r-seed6", "../hold_r-seed7"]
+    assert "hold_r-ens" in discover_models(run)
+    members = [load_reward(run / f) for f in ("hold_r", "hold_r-seed6", "hold_r-seed7")]
+    frames, goal = clips["clip08"], clips["clip08"][-1]
+    each = np.stack([m.reward(frames, goal) for m in members])
+    assert np.abs(each[0] - each[1]).max() > 1e-6  # another seed, another model
+    ens = load_reward(run / "hold_r-ens")
+    assert len(torch_models(ens)) == 3
+    np.testing.assert_allclose(ens.reward(frames, goal), each.mean(0), rtol=1e-5, atol=1e-6)
+    goals = np.stack([goal, clips["clip03"][-1]])
+    expected = np.mean([m.reward_matrix(frames, goals) for m in members], axis=0)
+    np.testing.assert_allclose(ens.reward_matrix(frames, goals), expected, rtol=1e-5, atol=1e-6)
+    # a rerun with --resume finds every member trained
+    again = run_train(TrainConfig(**{**cfg.__dict__, "resume": True}))
+    assert [r["step"] for r in again] == [4, 4, 4, 4]
+    # specs that cannot be served, and flags that cannot be trained, are refused in one line
+    for text, match in (("kind: ensemble\nmembers: [../hold_r]\n", "at least 2 members"),
+                        ("kind: ensemble\nmembers: [../hold_r, ../ranking]\n", "one kind of model"),
+                        ("kind: average\n", "unknown kind")):  # fmt: skip
+        bad = run / "bad"
+        bad.mkdir(exist_ok=True)
+        (bad / "spec.yaml").write_text(text)
+        with pytest.raises(ValueError, match=match):
+            load_reward(bad)
+    with pytest.raises(ValueError, match="not trained in this run"):
+        TrainConfig(shards=root, output=run, models=["hold_r"], ensemble={"ranking": 2})
+    with pytest.raises(ValueError, match="at least 2 members"):
+        TrainConfig(shards=root, output=run, models=["hold_r"], ensemble={"hold_r": 1})
+
+
 def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, caplog):
     root, _ = shards
     base = dict(shards=root, val_every=2, **TINY)

@@ -179,7 +179,10 @@ def load_models(cfg: EvalConfig, resolution: int) -> dict:
 
 
 def torch_models(reward) -> list:
-    """The trained ``RewardModel``s behind a frozen reward (two for Rank2Reward Eq. 5; none for a baseline)."""
+    """The trained ``RewardModel``s behind a frozen reward (two for Rank2Reward Eq. 5, one per member of an
+    ensemble; none for a baseline)."""
+    if hasattr(reward, "members"):
+        return [m for member in reward.members for m in torch_models(member)]
     if hasattr(reward, "ranking"):
         return [reward.ranking.model, reward.discriminator.model]
     return [reward.model] if hasattr(reward, "model") else []

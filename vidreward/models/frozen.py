@@ -1,8 +1,10 @@
 """The frozen reward API: ``load_reward(dir).reward(frames, goal) -> np.ndarray[B]``.
 
 ``dir`` is a model folder of a ``vidreward train`` run (``RUN/hold_r``) holding ``best.pt``/``last.pt``,
-or ``RUN/rank2reward`` holding ``spec.yaml`` that names a ranking and a discriminator checkpoint and
-``alpha``; that one serves Rank2Reward Eq. 5: ``log p_RF(s, g) + alpha * (log D - log(1 - D))``.
+or a folder holding ``spec.yaml``: ``kind: rank2reward`` (``RUN/rank2reward``) names a ranking and a
+discriminator checkpoint and ``alpha`` and serves Rank2Reward Eq. 5: ``log p_RF(s, g) + alpha * (log D - log(1 - D))``;
+``kind: ensemble`` names ``members`` (model folders, relative to the spec's folder or absolute) and serves the mean
+of their rewards (models of one kind trained with different seeds: the mean of their outputs, in their common units).
 """
 
 from __future__ import annotations
@@ -126,6 +128,25 @@ class Rank2RewardCombined:
         return self.ranking.reward_matrix(frames, goals) + self.alpha * self.discriminator.reward_matrix(frames, goals)
 
 
+class EnsembleReward:
+    """The mean reward of several frozen models of one kind (e.g. HOLD-R trained with different seeds): one run's
+    held-out numbers move by about 0.2 with the seed, and averaging the members' outputs averages that out."""
+
+    def __init__(self, members: list, name: str = "ensemble"):
+        kinds = {type(m.model).__name__ if hasattr(m, "model") else type(m).__name__ for m in members}
+        if len(kinds) != 1:
+            raise ValueError(f"ensemble members must be one kind of model, got {', '.join(sorted(kinds))}")
+        self.members, self.name = members, name
+        self.needs_goal = any(m.needs_goal for m in members)
+        self.anchored = any(getattr(m, "anchored", False) for m in members)
+
+    def reward(self, frames, goal=None, start=None) -> np.ndarray:
+        return np.mean([m.reward(frames, goal, start) for m in self.members], axis=0).astype(np.float32)
+
+    def reward_matrix(self, frames, goals) -> np.ndarray:
+        return np.mean([m.reward_matrix(frames, goals) for m in self.members], axis=0).astype(np.float32)
+
+
 def load_checkpoint(path: Path, device: str = "cpu") -> tuple[RewardModel, dict]:
     from vidreward.models import build_model
 
@@ -147,7 +168,15 @@ def load_reward(path: str | Path, device: str = "cpu", which: str = "best", batc
     """Serve a trained reward model frozen. ``path``: a model folder of a run, or a checkpoint file."""
     path = Path(path)
     if (path / "spec.yaml").exists():
-        spec = yaml.safe_load((path / "spec.yaml").read_text())
+        spec = yaml.safe_load((path / "spec.yaml").read_text()) or {}
+        kind = spec.get("kind", "rank2reward")
+        if kind == "ensemble":
+            members = spec.get("members") or []
+            if len(members) < 2:
+                raise ValueError(f"{path / 'spec.yaml'}: an ensemble needs at least 2 members, got {len(members)}")
+            return EnsembleReward([load_reward(path / m, device, which, batch_size) for m in members], path.name)
+        if kind != "rank2reward":
+            raise ValueError(f"{path / 'spec.yaml'}: unknown kind {kind!r} (rank2reward or ensemble)")
         rank = load_reward(path / spec["ranking"], device, which, batch_size)
         disc = load_reward(path / spec["discriminator"], device, which, batch_size)
         return Rank2RewardCombined(rank, disc, spec["alpha"])

@@ -20,7 +20,7 @@ import re
 import subprocess
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +67,8 @@ class TrainConfig:
     models: list[str] = field(default_factory=lambda: list(DEFAULT_MODELS))
     steps: int = 1500  # optimiser steps per model
     model_steps: dict[str, int] = field(default_factory=dict)  # per-model overrides of steps, e.g. {"ranking": 6000}
+    ensemble: dict[str, int] = field(default_factory=dict)  # {"hold_r": 3}: also train that model with seeds seed+1,
+    # seed+2 (folders hold_r-seed1, ...) and serve their mean as hold_r-ens (a spec.yaml; EnsembleReward)
     groups: int = 16  # clips per batch (partner pairs); frames per batch = groups * frames_per_group
     frames_per_group: int = 8
     lr: float = 3e-4
@@ -114,6 +116,13 @@ class TrainConfig:
             odd = [m for m in per_model if m not in known]
             if odd:
                 raise ValueError(f"{flag} names {', '.join(odd)}; choose from {', '.join(known)}")
+        odd = [m for m in self.ensemble if m not in self.models]
+        if odd:
+            raise ValueError(
+                f"--ensemble names {', '.join(odd)}, not trained in this run (--models {','.join(self.models)})"
+            )
+        if any(k < 2 for k in self.ensemble.values()):
+            raise ValueError(f"--ensemble needs at least 2 members per model, got {self.ensemble}")
         if any(n < 1 for n in self.model_steps.values()):
             raise ValueError(f"--model-steps must be positive, got {self.model_steps}")
         bad = sorted({p for p in self.model_pairing.values() if p not in PAIRINGS})
@@ -154,6 +163,14 @@ class TrainConfig:
             raise ValueError(f"--precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.precision == "auto":
             self.precision = "bf16" if native_bf16(self.device) else "fp32"
+
+    def members(self) -> list[tuple[str, str, TrainConfig]]:
+        """What a run trains, in order: ``(model, folder, config)`` for every model of ``models``, then the extra
+        ``--ensemble`` members (the same recipe with seeds ``seed + 1``, ...; folder ``<model>-seed<k>``)."""
+        out = [(m, m, self) for m in self.models]
+        for m, k in self.ensemble.items():
+            out += [(m, f"{m}-seed{self.seed + i}", replace(self, seed=self.seed + i)) for i in range(1, k)]
+        return out
 
     def steps_for(self, model: str) -> int:
         return self.model_steps.get(model, self.steps)
@@ -338,12 +355,15 @@ def train_model(
     train_ids: list[str],
     val_ids: list[str],
     bar_position: int | None = None,
+    folder: str | None = None,
 ) -> dict:
+    """Train model ``name`` into ``cfg.output / folder`` (default: ``name``)."""
     rank, world, local_rank = _dist_info()
     device = cfg.device
     if device == "cuda" and world > 1:
         device = f"cuda:{local_rank}"
-    out, steps = cfg.output / name, cfg.steps_for(name)
+    folder = folder or name
+    out, steps = cfg.output / folder, cfg.steps_for(name)
     last_path, best_path = out / "last.pt", out / "best.pt"
     start, best, resumed = 0, -math.inf, None
     if out.exists() and any(out.iterdir()) and not cfg.force:
@@ -368,7 +388,7 @@ def train_model(
         start, best = resumed["step"], resumed["best"]
         if start >= steps:
             log.info("%s: already trained %d steps", name, start)
-            return {"model": name, "step": start, "best": best}
+            return {"model": folder, "step": start, "best": best}
     if model.encoder.frozen:  # heads train on the cached features of every frame (computed once per shards)
         cache = attach_feature_cache([model], shards, [*train_ids, *val_ids], cfg.resolution)
         log.info("%s: frozen %s trunk, %d cached frame features; image augmentation off", name, cfg.encoder, len(cache))
@@ -401,7 +421,7 @@ def train_model(
         os.replace(tmp, path)
 
     model.train()
-    bar = tqdm(total=steps, initial=start, desc=f"train {name}", unit="step", disable=rank != 0, dynamic_ncols=True,
+    bar = tqdm(total=steps, initial=start, desc=f"train {folder}", unit="step", disable=rank != 0, dynamic_ncols=True,
                position=bar_position)  # fmt: skip
     t0, running, step = time.time(), [], start
     val_key = "val/voc" if model.val_metric == "voc" else "val/auroc"
@@ -441,14 +461,14 @@ def train_model(
                  model.feature_cache.computed)  # fmt: skip
     if rank == 0 and not best_path.exists():
         save(best_path, step)
-    return {"model": name, "step": step, "best": best}
+    return {"model": folder, "step": step, "best": best}
 
 
 def _train_one(args: tuple) -> dict:
-    name, cfg, train_ids, val_ids, position, log_level, threads = args
+    name, folder, cfg, train_ids, val_ids, position, log_level, threads = args
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")  # as the CLI set it up
     torch.set_num_threads(threads)  # the parent's count: a spawned process starts with all cores
-    return train_model(name, cfg, FrameShards(cfg.shards), train_ids, val_ids, bar_position=position)
+    return train_model(name, cfg, FrameShards(cfg.shards), train_ids, val_ids, bar_position=position, folder=folder)
 
 
 def train_in_processes(
@@ -457,17 +477,18 @@ def train_in_processes(
     """Train the models ``jobs`` at a time, one spawned process each, longest budget first (so the longest
     model never waits at the end); results in ``cfg.models`` order. Each model's run is the one a
     sequential run gives: its batches depend only on (seed, step), its initial weights on the seed."""
-    order = sorted(cfg.models, key=lambda m: -cfg.steps_for(m))
+    members = cfg.members()
+    order = sorted(members, key=lambda e: -cfg.steps_for(e[0]))
     if is_frozen(cfg.model_config().encoder):  # the shared trunk's features, computed once here, not per process
-        attach_feature_cache([build_model(order[0], cfg.model_config())], FrameShards(cfg.shards),
+        attach_feature_cache([build_model(order[0][0], cfg.model_config())], FrameShards(cfg.shards),
                              [*train_ids, *val_ids], cfg.resolution)  # fmt: skip
     level = logging.getLogger().getEffectiveLevel()
     # Spawned (no fork of a process holding torch's thread pools), not daemonic (each has DataLoader workers).
     with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), max_tasks_per_child=1) as pool:
-        args = [(m, cfg, train_ids, val_ids, i, level, threads) for i, m in enumerate(order)]  # i: the bar's line
-        pending = {a[0]: pool.submit(_train_one, a) for a in args}
-        done = {m: f.result() for m, f in pending.items()}
-    return [done[m] for m in cfg.models]
+        args = [(m, f, c, train_ids, val_ids, i, level, threads) for i, (m, f, c) in enumerate(order)]  # i: bar line
+        pending = {a[1]: pool.submit(_train_one, a) for a in args}
+        done = {f: fut.result() for f, fut in pending.items()}
+    return [done[f] for _, f, _ in members]
 
 
 def write_rank2reward_spec(cfg: TrainConfig) -> None:
@@ -476,6 +497,16 @@ def write_rank2reward_spec(cfg: TrainConfig) -> None:
     spec = {"kind": "rank2reward", "equation": "Rank2Reward Eq. 5: log p_RF(s,g) + alpha * (log D - log(1 - D))",
             "ranking": "../ranking", "discriminator": "../discriminator", "alpha": cfg.alpha}  # fmt: skip
     (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+
+
+def write_ensemble_specs(cfg: TrainConfig) -> None:
+    """``<model>-ens/spec.yaml`` for every ``--ensemble`` model: the mean reward of its members."""
+    for m, k in cfg.ensemble.items():
+        out = cfg.output / f"{m}-ens"
+        out.mkdir(parents=True, exist_ok=True)
+        members = [f"../{f}" for name, f, _ in cfg.members() if name == m]
+        spec = {"kind": "ensemble", "members": members, "seeds": [cfg.seed + i for i in range(k)]}
+        (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
 
 
 def run_train(cfg: TrainConfig) -> list[dict]:
@@ -487,7 +518,7 @@ def run_train(cfg: TrainConfig) -> list[dict]:
         if backend == "nccl":
             torch.cuda.set_device(local_rank)
         torch.distributed.init_process_group(backend)
-    jobs = min(cfg.jobs, len(cfg.models)) if world == 1 else 1  # under torchrun the ranks share each model
+    jobs = min(cfg.jobs, len(cfg.members())) if world == 1 else 1  # under torchrun the ranks share each model
     if cfg.jobs > 1 and world > 1 and rank == 0:
         log.warning("--jobs %d: ignored under torchrun (the %d ranks train each model together)", cfg.jobs, world)
     threads = cfg.threads or max(1, (os.cpu_count() or 1) // world // jobs)
@@ -509,12 +540,14 @@ def run_train(cfg: TrainConfig) -> list[dict]:
         if jobs > 1:
             results = train_in_processes(cfg, jobs, train_ids, val_ids, threads)
         else:
-            for name in cfg.models:
-                results.append(train_model(name, cfg, shards, train_ids, val_ids))
+            for name, folder, member_cfg in cfg.members():
+                results.append(train_model(name, member_cfg, shards, train_ids, val_ids, folder=folder))
                 if world > 1:
                     torch.distributed.barrier()
         if rank == 0 and {"ranking", "discriminator"} <= set(cfg.models):
             write_rank2reward_spec(cfg)
+        if rank == 0:
+            write_ensemble_specs(cfg)
     finally:
         if world > 1 and torch.distributed.is_initialized():
             torch.distributed.destroy_process_group()

@@ -27,6 +27,7 @@ def _per_model(value: str, valid, convert):
 
 _model_steps = _per_model("STEPS", str.isdigit, int)
 _model_pairing = _per_model("PAIRING", bool, str)
+_ensemble = _per_model("K", str.isdigit, int)
 
 
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
@@ -42,6 +43,9 @@ def _train(p):
     p.add_argument("--steps", type=int, default=d["steps"].default, help="optimiser steps per model")
     p.add_argument("--model-steps", type=_model_steps, default={}, metavar="MODEL=N,...",
                    help="per-model overrides of --steps, e.g. ranking=6000")  # fmt: skip
+    p.add_argument("--ensemble", type=_ensemble, default={}, metavar="MODEL=K,...",
+                   help="also train MODEL with seeds --seed+1 ... --seed+K-1 (folders MODEL-seedN) and serve the "
+                        "mean of the K as MODEL-ens, e.g. hold_r=3")  # fmt: skip
     p.add_argument("--batch-size", type=int, default=None, help="frames per batch (groups x frames-per-group)")
     p.add_argument("--frames-per-group", type=int, default=d["frames_per_group"].default)
     p.add_argument("--lr", type=float, default=d["lr"].default)
@@ -103,7 +107,7 @@ def _train(p):
         if not (a.shards / "manifest.parquet").exists():
             raise UserError(f"no manifest.parquet in {a.shards} (run `vidreward shards` first)")
         cfg = TrainConfig(
-            shards=a.shards, output=a.output, models=a.models, steps=a.steps, model_steps=a.model_steps, groups=groups,
+            shards=a.shards, output=a.output, models=a.models, steps=a.steps, model_steps=a.model_steps, ensemble=a.ensemble, groups=groups,
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
