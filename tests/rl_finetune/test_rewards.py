@@ -195,3 +195,31 @@ def test_replay_saves_and_loads_itself(tmp_path):
     np.testing.assert_array_equal(back.stack(np.arange(10), 3), rb.stack(np.arange(10), 3))
     with pytest.raises(ValueError, match="capacity"):
         ReplayBuffer(4, 2, 3, 4, (8, 8, 3), horizon=10).load(tmp_path / "replay.npz")
+
+
+def test_reward_model_reads_another_model_folder_of_the_run_such_as_an_ensemble(tmp_path):
+    from factories import brightness_clips, write_frame_shards
+
+    from vidreward.models import load_reward
+    from vidreward.pipeline.train import TrainConfig, run_train
+    from vidreward.rl_finetune.loop import RLConfig
+    from vidreward.rl_finetune.rewards import frozen_reward
+
+    clips = brightness_clips(6, 8)
+    root = write_frame_shards(tmp_path / "shards", clips, {c: "a" for c in clips},
+                              {c: ("validation" if i >= 5 else "train") for i, c in enumerate(clips)})  # fmt: skip
+    run = tmp_path / "run"
+    run_train(TrainConfig(shards=root, output=run, models=["hold_r"], ensemble={"hold_r": 2}, steps=2, val_every=1,
+                          resolution=16, groups=4, frames_per_group=4, num_workers=0, threads=1))  # fmt: skip
+    goal, frames = clips["clip05"][-1], clips["clip05"]
+    fn = frozen_reward(RewardSpec("hold_r"), goal, 16, run, model_folder="hold_r-ens")
+    members = [load_reward(run / f) for f in ("hold_r", "hold_r-seed1")]
+    np.testing.assert_allclose(fn.model.reward(frames, goal), np.mean([m.reward(frames, goal) for m in members], 0),
+                               rtol=1e-5, atol=1e-6)  # fmt: skip
+    default = frozen_reward(RewardSpec("hold_r"), goal, 16, run)
+    np.testing.assert_allclose(default.model.reward(frames, goal), members[0].reward(frames, goal))
+    with pytest.raises(ValueError, match="no such model folder"):
+        RLConfig(task="reach-v3", reward="hold_r", output=tmp_path / "rl", reward_run=run, reward_model="hold_r-x")
+    with pytest.raises(ValueError, match="for the trained rewards"):
+        RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "rl", reward_model="hold_r-ens")
+    RLConfig(task="reach-v3", reward="hold_r", output=tmp_path / "rl", reward_run=run, reward_model="hold_r-ens")

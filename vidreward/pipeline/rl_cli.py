@@ -19,6 +19,9 @@ def _rl(p):
                         "expert-vs-policy D), hold_r, hold_c: a trained model; gail/airl/vice: an online D alone; pixel: "
                         "negative pixel distance to the goal")  # fmt: skip
     p.add_argument("--reward-run", type=Path, default=Path("runs/default"), help="a `vidreward train` run folder")
+    p.add_argument("--reward-model", default=None, metavar="FOLDER",
+                   help="the model folder of --reward-run the reward reads (default: ranking for ranking/rank2reward, "
+                        "hold_r, hold_c), e.g. hold_r-ens for a `train --ensemble hold_r=3` mean")  # fmt: skip
     p.add_argument("--expert-shards", type=lambda s: [Path(x) for x in _csv(s)],
                    default=[Path("data/shards"), Path("data/shards-eval")],
                    help="comma-separated shard dirs holding expert clips of the task (goal frames, D's positives)")  # fmt: skip

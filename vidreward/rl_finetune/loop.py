@@ -51,6 +51,8 @@ class RLConfig:
     reward: str  # see vidreward.rl_finetune.rewards.REWARDS
     output: Path
     reward_run: Path | None = None  # a `vidreward train` run folder
+    reward_model: str | None = None  # its model folder the reward reads (default the reward's own, MODEL_REWARDS;
+    # e.g. hold_r-ens, a `train --ensemble` mean)
     expert_shards: list[Path] | None = None  # frame shards holding expert clips of the task
     goal_image: Path | None = None  # overrides the goal taken from the expert shards
     agent: str = "sac"  # sac (state) | drqv2 (pixels)
@@ -103,6 +105,13 @@ class RLConfig:
             raise ValueError(f"--reward {self.reward} needs --reward-run (a `vidreward train` run folder)")
         if self.reward_run is not None and not Path(self.reward_run).is_dir():
             raise ValueError(f"--reward-run folder not found: {self.reward_run}")
+        if self.reward_model is not None:
+            if self.reward not in MODEL_REWARDS:
+                raise ValueError(
+                    f"--reward-model is for the trained rewards ({', '.join(MODEL_REWARDS)}), not {self.reward}"
+                )
+            if not (Path(self.reward_run) / self.reward_model).is_dir():
+                raise ValueError(f"--reward-model {self.reward_model}: no such model folder in {self.reward_run}")
         if self.device.startswith("cuda") and not torch.cuda.is_available():
             raise ValueError("--device cuda asked for, but no CUDA device is available")
         if self.agent == "drqv2" and self.critic_layer_norm:
@@ -192,7 +201,7 @@ class Workspace:
             positives = ends if cfg.reward == "vice" else frames
         if cfg.goal_image is not None:
             goal = goal_image(cfg.goal_image, cfg.size)
-        return frozen_reward(spec, goal, cfg.size, cfg.reward_run, cfg.device), positives
+        return frozen_reward(spec, goal, cfg.size, cfg.reward_run, cfg.device, cfg.reward_model), positives
 
     def _env_spec(self) -> EnvSpec:
         c = self.cfg

@@ -122,14 +122,15 @@ class RewardFunction:
 
 
 def frozen_reward(spec: RewardSpec, goal: np.ndarray | None, size: int, reward_run: Path | None = None,
-                  device: str = "cpu") -> RewardFunction:  # fmt: skip
+                  device: str = "cpu", model_folder: str | None = None) -> RewardFunction:  # fmt: skip
     """The ``RewardFunction`` of ``spec`` with its frozen parts built: the trained model of ``reward_run`` that the
-    reward reads (``MODEL_REWARDS``) and, for ``BASELINE_REWARDS``, the baseline distance at ``size``."""
+    reward reads (``model_folder``, default ``MODEL_REWARDS``'s) and, for ``BASELINE_REWARDS``, the baseline distance
+    at ``size``."""
     model = baseline = None
     if spec.uses_model and reward_run is not None:  # without a run, RewardFunction says what is missing
         from vidreward.models import load_reward
 
-        model = load_reward(Path(reward_run) / MODEL_REWARDS[spec.name], device=device)
+        model = load_reward(Path(reward_run) / (model_folder or MODEL_REWARDS[spec.name]), device=device)
     if spec.name in BASELINE_REWARDS:
         from vidreward.eval.baselines import BASELINES
 
