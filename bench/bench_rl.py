@@ -112,6 +112,8 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
         cmd += ["--init-temperature", str(a.init_temperature)]
     if reward not in ("sparse", "oracle"):
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
+    if a.reward_model is not None and reward in ("ranking", "rank2reward", "hold_r", "hold_c"):
+        cmd += ["--reward-model", a.reward_model]
     if reward in ("hold_r", "hold_c", "pixel"):
         cmd.append("--plus-sparse")
     return cmd
@@ -396,6 +398,9 @@ def main() -> None:
     )
     ap.add_argument("--reward-run", default="runs/default")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval")
+    ap.add_argument("--reward-model", default=None,
+                    help="the model folder of --reward-run the trained rewards read (e.g. hold_r-ens; give a --results "
+                         "folder of its own, as the evidence keeps the reward's name)")  # fmt: skip
     ap.add_argument("--order", choices=["seed-major", "task-major"], default="seed-major",
                     help="seed-major: every task and reward gets seed 0 before any gets seed 1 (partial results stay balanced)")  # fmt: skip
     ap.add_argument("--commit", action="store_true", help="git-commit each finished run's evidence")

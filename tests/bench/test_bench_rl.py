@@ -147,14 +147,17 @@ def test_ours_command_passes_agent_options_only_when_asked(tmp_path, bench_rl):
     from argparse import Namespace
 
     a = Namespace(steps=1000, eval_every=500, eval_episodes=2, horizon=150, utd=0.5, reward_run="runs/x",
-                  expert_shards="data/shards", n_step=None, critic_layer_norm=False, init_temperature=None)  # fmt: skip
+                  expert_shards="data/shards", n_step=None, critic_layer_norm=False, init_temperature=None,
+                  reward_model=None)  # fmt: skip
     cmd = bench_rl.ours_command("drawer-close-v3", "sparse", 0, a, tmp_path)
     assert "--n-step" not in cmd and "--reward-run" not in cmd and "--critic-layer-norm" not in cmd
-    assert "--init-temperature" not in cmd
-    a.n_step, a.critic_layer_norm, a.init_temperature = 3, True, 0.01
+    assert "--init-temperature" not in cmd and "--reward-model" not in cmd
+    a.n_step, a.critic_layer_norm, a.init_temperature, a.reward_model = 3, True, 0.01, "hold_r-ens"
     cmd = bench_rl.ours_command("drawer-close-v3", "hold_r", 0, a, tmp_path)
     assert cmd[cmd.index("--n-step") + 1] == "3" and "--plus-sparse" in cmd and "--reward-run" in cmd
     assert "--critic-layer-norm" in cmd and cmd[cmd.index("--init-temperature") + 1] == "0.01"
+    assert cmd[cmd.index("--reward-model") + 1] == "hold_r-ens"
+    assert "--reward-model" not in bench_rl.ours_command("drawer-close-v3", "pixel", 0, a, tmp_path)
 
 
 def test_bands_apart_from_needs_every_later_evaluation_apart(bench_rl):
