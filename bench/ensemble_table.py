@@ -1,0 +1,74 @@
+"""The seed-ensemble table of docs/BENCHMARKS.md from four ``vidreward eval`` outputs of one run folder.
+
+    .venv/bin/python bench/ensemble_table.py --eval E --hand H --test T --sweep S --models hold_r,hold_r-ens3,pixel
+
+``E``: ``--shards data/shards-eval`` (new episodes, ``corner2``, ``gripperPOV``, unseen tasks); ``H``: the held-out hand
+views; ``T``: the test split of the training shards; ``S``: ``bench/view_sweep.py``'s orbit shards. Cells are VOC
+(true goal) unless the row says otherwise; a model a file lacks is shown as "–".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def load(folder: Path) -> dict:
+    return json.loads((Path(folder) / "metrics.json").read_text())
+
+
+def cell(d: dict, name: str, key: str = "voc") -> float:
+    v = d.get(name, {}).get(key)
+    return np.nan if v is None else float(v)
+
+
+def rows(ev: dict, hand: dict, test: dict, sweep: dict, names: list[str]) -> list[tuple[str, list[float]]]:
+    stc = ev["by_seen_task_camera"]
+    orbit = [c for c in sweep["by_camera"] if c.startswith("orbit")]
+    pixel = [cell(sweep["by_camera"][c], "pixel") for c in orbit]
+
+    def orbit_mean(n: str) -> float:
+        return float(np.mean([cell(sweep["by_camera"][c], n) for c in orbit]))
+
+    def orbit_above(n: str) -> float:
+        vals = [cell(sweep["by_camera"][c], n) for c in orbit]
+        return np.nan if np.isnan(vals).any() or n == "pixel" else float(sum(v > p for v, p in zip(vals, pixel)))
+
+    return [
+        ("VOC, new episodes of trained tasks, `corner`", [cell(stc["seen/corner"], n) for n in names]),
+        ("`voc_other_goal`, same clips", [cell(stc["seen/corner"], n, "voc_other_goal") for n in names]),
+        ("`cross_view_voc`, same episodes", [cell(stc["seen/corner"], n, "cross_view_voc") for n in names]),
+        ("VOC, unseen camera `corner2`", [cell(stc["seen/corner2"], n) for n in names]),
+        ("VOC, egocentric `gripperPOV`", [cell(stc["seen/gripperPOV"], n) for n in names]),
+        ("VOC, unseen tasks (`corner`, `corner3`)", [cell(ev["by_seen_task"]["unseen"], n) for n in names]),
+        ("VOC, held-out hand-carried views", [cell(hand["by_camera"]["hand"], n) for n in names]),
+        ("VOC, test split of the training shards", [cell(test["models"], n) for n in names]),
+        ("same, its unseen random views", [cell(test["by_camera"].get("random", {}), n) for n in names]),
+        (f"VOC, {len(orbit)} orbit cameras never trained on, mean", [orbit_mean(n) for n in names]),
+        ("orbit cameras where it is above the pixel distance", [orbit_above(n) for n in names]),
+    ]
+
+
+def markdown(table: list[tuple[str, list[float]]], names: list[str]) -> str:
+    lines = ["| metric, clips | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for label, vals in table:
+        fmt = (lambda v: f"{v:.0f}") if label.startswith("orbit cameras where") else (lambda v: f"{v:.2f}")
+        lines.append(f"| {label} | " + " | ".join("–" if v != v else fmt(v) for v in vals) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    for flag in ("--eval", "--hand", "--test", "--sweep"):
+        ap.add_argument(flag, type=Path, required=True)
+    ap.add_argument("--models", required=True, help="comma-separated model and baseline names, the table's columns")
+    a = ap.parse_args()
+    names = a.models.split(",")
+    print(markdown(rows(load(a.eval), load(a.hand), load(a.test), load(a.sweep), names), names))
+
+
+if __name__ == "__main__":
+    main()
