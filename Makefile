@@ -15,6 +15,9 @@ TRAIN_STEPS ?= 3000
 # The ranking model and HOLD-R need the longer budget (docs/BENCHMARKS.md, "Hand-carried views" and "HOLD-R at
 # 6,000 steps"); the discriminator and HOLD-C keep --steps (not measured at 6,000 on this data).
 MODEL_STEPS ?= ranking=6000,hold_r=6000
+# Seed ensembles (`train --ensemble`): e.g. hold_r=3 also trains HOLD-R with seeds 1 and 2 and serves the mean of the
+# three as RUN/hold_r-ens (docs/BENCHMARKS.md, "Seed ensembles"); empty: one model each.
+ENSEMBLE ?=
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
@@ -87,7 +90,7 @@ shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet $(D
 # --- reward models -------------------------------------------------------------------------------
 $(RUN)/done: $(DATA)/shards/manifest.parquet
 	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(if $(MODEL_STEPS),--model-steps $(MODEL_STEPS)) \
-		--precision $(PRECISION) $(TRAIN_FLAGS) --resume
+		$(if $(ENSEMBLE),--ensemble $(ENSEMBLE)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done

@@ -78,10 +78,14 @@ def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
 
     root, clips = shards
     run = tmp_path / "run"
-    cfg = TrainConfig(shards=root, output=run, models=["hold_r", "ranking"], ensemble={"hold_r": 3}, steps=4,
-                      val_every=2, seed=5, **TINY)  # fmt: skip
+    plain = TrainConfig(shards=root, output=run, models=["hold_r", "ranking"], steps=4, val_every=2, seed=5, **TINY)
+    run_train(plain)
+    before = (run / "hold_r" / "last.pt").read_bytes()
+    # an ensemble added to a trained run: --resume keeps the trained models and trains only the new seeds
+    cfg = TrainConfig(**{**plain.__dict__, "ensemble": {"hold_r": 3}, "resume": True})
     results = run_train(cfg)
     assert [r["model"] for r in results] == ["hold_r", "ranking", "hold_r-seed6", "hold_r-seed7"]
+    assert (run / "hold_r" / "last.pt").read_bytes() == before
     seeds = [yaml.safe_load((run / f / "config.yaml").read_text())["train"]["seed"] for f in
              ("hold_r", "hold_r-seed6", "hold_r-seed7")]  # fmt: skip
     assert seeds == [5, 6, 7]
@@ -99,7 +103,7 @@ def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
     expected = np.mean([m.reward_matrix(frames, goals) for m in members], axis=0)
     np.testing.assert_allclose(ens.reward_matrix(frames, goals), expected, rtol=1e-5, atol=1e-6)
     # a rerun with --resume finds every member trained
-    again = run_train(TrainConfig(**{**cfg.__dict__, "resume": True}))
+    again = run_train(cfg)
     assert [r["step"] for r in again] == [4, 4, 4, 4]
     # specs that cannot be served, and flags that cannot be trained, are refused in one line
     for text, match in (("kind: ensemble\nmembers: [../hold_r]\n", "at least 2 members"),

@@ -234,7 +234,8 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
 # what the per-model settings (pairing and its overrides, the shared draw) give this model: adding
 # ``--shared-draw hold_r`` to a run whose ranking model is finished changes nothing for the ranking model.
 RESUMABLE = ("steps", "model_steps", "models", "resume", "force", "threads", "jobs", "device", "num_workers",
-             "output", "shards", "pretrained_path", "precision", "pairing", "model_pairing", "shared_draw")  # fmt: skip
+             "output", "shards", "pretrained_path", "precision", "pairing", "model_pairing", "shared_draw",
+             "ensemble")  # fmt: skip
 
 
 def train_record(cfg: TrainConfig) -> dict:
