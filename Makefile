@@ -15,9 +15,10 @@ TRAIN_STEPS ?= 3000
 # The ranking model and HOLD-R need the longer budget (docs/BENCHMARKS.md, "Hand-carried views" and "HOLD-R at
 # 6,000 steps"); the discriminator and HOLD-C keep --steps (not measured at 6,000 on this data).
 MODEL_STEPS ?= ranking=6000,hold_r=6000
-# Seed ensembles (`train --ensemble`): e.g. hold_r=3 also trains HOLD-R with seeds 1 and 2 and serves the mean of the
-# three as RUN/hold_r-ens (docs/BENCHMARKS.md, "Seed ensembles"); empty: one model each.
-ENSEMBLE ?=
+# Seed ensembles (`train --ensemble`): hold_r=3 also trains HOLD-R with seeds 1 and 2 and serves the mean of the three
+# as RUN/hold_r-ens, which orders frames from cameras never trained on better than any one seed (docs/BENCHMARKS.md,
+# "Seed ensembles"; about 13-15 min more training); ENSEMBLE= trains one model each.
+ENSEMBLE ?= hold_r=3
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
