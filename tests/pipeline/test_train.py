@@ -91,6 +91,7 @@ def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
     assert seeds == [5, 6, 7]
     spec = yaml.safe_load((run / "hold_r-ens" / "spec.yaml").read_text())
     assert spec["kind"] == "ensemble" and spec["members"] == ["../hold_r", "../hold_r-seed6", "../hold_r-seed7"]
+    assert spec["seeds"] == [5, 6, 7]
     assert "hold_r-ens" in discover_models(run)
     members = [load_reward(run / f) for f in ("hold_r", "hold_r-seed6", "hold_r-seed7")]
     frames, goal = clips["clip08"], clips["clip08"][-1]

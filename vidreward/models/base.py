@@ -36,11 +36,10 @@ class ModelConfig:
     neg_window_s: float = 0.4  # HOLD-C negatives beyond this many seconds
     embed_dim: int = 32  # HOLD-C embedding size
     anchor_weight: float = 1.0  # ranking: weight of u(s_0, g)^2 (Rank2Reward's u(s_0) = 0)
-    pairing: str = (
-        "concat"  # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
-    )
+    # goal-conditioned heads' input: concat [f(s), f(g), f(s)f(g)] | relational [f(s)-f(g), |f(s)-f(g)|]
     # | early (the frame and its goal stacked as one 6-channel image into the conv encoder) | early_concat (both)
     # | spatial (per-location differences of the conv encoder's feature maps, averaged over the image: LPIPS-like)
+    pairing: str = "concat"
 
     def __post_init__(self) -> None:
         if self.pairing not in PAIRINGS:

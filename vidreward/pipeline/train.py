@@ -88,10 +88,9 @@ class TrainConfig:
     shared_draw: bool | list[str] = False  # one augmentation draw per partner pair of clips (frames, goals, start
     # frames): True for every goal-conditioned model, or a list of the models that train with it (e.g. ["hold_r"])
     cross_view_prob: float = 0.5  # multi-view data: groups with a goal and TCN positives from another view
-    pairing: str = (
-        "concat"  # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
-    )
+    # goal-conditioned heads: concat | relational | early (vidreward.models.base.RewardModel.pair);
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
+    pairing: str = "concat"
     model_pairing: dict[str, str] = field(default_factory=dict)  # per-model pairing, e.g. {"hold_r": "early_concat"}
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
@@ -502,11 +501,11 @@ def write_rank2reward_spec(cfg: TrainConfig) -> None:
 
 def write_ensemble_specs(cfg: TrainConfig) -> None:
     """``<model>-ens/spec.yaml`` for every ``--ensemble`` model: the mean reward of its members."""
-    for m, k in cfg.ensemble.items():
+    for m in cfg.ensemble:
         out = cfg.output / f"{m}-ens"
         out.mkdir(parents=True, exist_ok=True)
-        members = [f"../{f}" for name, f, _ in cfg.members() if name == m]
-        spec = {"kind": "ensemble", "members": members, "seeds": [cfg.seed + i for i in range(k)]}
+        own = [(f, c.seed) for name, f, c in cfg.members() if name == m]
+        spec = {"kind": "ensemble", "members": [f"../{f}" for f, _ in own], "seeds": [seed for _, seed in own]}
         (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
 
 
