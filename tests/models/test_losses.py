@@ -194,6 +194,33 @@ def test_frozen_reward_memo_is_keyed_by_content():
     assert len(rank._memo) == 2
 
 
+def test_reward_matrix_reuses_the_last_call_by_content():
+    """The eval stage scores a model alone and again inside an ensemble or Eq. 5: the second call on the same
+    clip and goals is served from the first, a copy; other content is scored anew."""
+    from vidreward.models.frozen import FrozenReward
+
+    torch.manual_seed(0)
+    rank = FrozenReward(build_model("ranking", tiny_cfg()))
+    frames = tiny_batch()["frames"][0].numpy()
+    goals = frames[[-1, 0]].copy()
+    calls = []
+    encode = rank.model.encode
+    rank.model.encode = lambda x: calls.append(len(x)) or encode(x)
+    first = rank.reward_matrix(frames, goals)
+    n = len(calls)
+    again = rank.reward_matrix(frames.copy(), goals.copy())  # other arrays, same content
+    assert len(calls) == n
+    np.testing.assert_array_equal(again, first)
+    again[:] = 0  # a copy: the kept result is not the caller's array
+    np.testing.assert_array_equal(rank.reward_matrix(frames, goals), first)
+    goals[1] = 255 - goals[1]
+    changed = rank.reward_matrix(frames, goals)
+    assert len(calls) > n
+    np.testing.assert_array_equal(changed[0], first[0])
+    assert not np.allclose(changed[1], first[1])
+    np.testing.assert_allclose(changed, FrozenReward(rank.model).reward_matrix(frames, goals), atol=1e-6)
+
+
 @pytest.mark.parametrize("name", ["ranking", "hold_r", "discriminator"])
 def test_relational_pairing_sees_only_the_frame_goal_difference(name):
     torch.manual_seed(0)

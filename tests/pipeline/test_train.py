@@ -103,6 +103,16 @@ def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
     goals = np.stack([goal, clips["clip03"][-1]])
     expected = np.mean([m.reward_matrix(frames, goals) for m in members], axis=0)
     np.testing.assert_allclose(ens.reward_matrix(frames, goals), expected, rtol=1e-5, atol=1e-6)
+    # loaded with a shared dict (the eval stage's), the ensemble holds the very models of the members' folders
+    loaded = {}
+    alone = [load_reward(run / f, loaded=loaded) for f in ("hold_r", "hold_r-seed6", "hold_r-seed7")]
+    shared = load_reward(run / "hold_r-ens", loaded=loaded)
+    assert all(a is b for a, b in zip(alone, shared.members))
+    assert load_reward(run / "hold_r-ens", loaded=loaded) is shared
+    for m in alone:
+        m.reward_matrix(frames, goals)
+        m.model.encode = None  # a second encoder pass would fail: the ensemble's call reuses the members' scores
+    np.testing.assert_allclose(shared.reward_matrix(frames, goals), expected, rtol=1e-5, atol=1e-6)
     # a rerun with --resume finds every member trained
     again = run_train(cfg)
     assert [r["step"] for r in again] == [4, 4, 4, 4]

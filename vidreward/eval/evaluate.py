@@ -165,10 +165,10 @@ def load_models(cfg: EvalConfig, resolution: int) -> dict:
     from vidreward.models import load_reward
 
     names = cfg.models or discover_models(cfg.run)
-    models = {}
+    models, loaded = {}, {}  # a model inside an ensemble or Eq. 5 is the same object as its own folder's
     for name in names:
         try:
-            models[name] = load_reward(cfg.run / name, device=cfg.device)
+            models[name] = load_reward(cfg.run / name, device=cfg.device, loaded=loaded)
         except FileNotFoundError:
             raise
         except Exception as err:  # noqa: BLE001  (a checkpoint from another version, a corrupt file)
@@ -286,7 +286,8 @@ def evaluate(cfg: EvalConfig) -> dict:
     configs = run_configs(cfg.run)
     resolution = run_resolution(configs)
     models = load_models(cfg, resolution)
-    attach_feature_cache([m for r in models.values() for m in torch_models(r)], shards, list(df["clip_id"]), resolution)
+    trained = list({id(m): m for r in models.values() for m in torch_models(r)}.values())  # each model once
+    attach_feature_cache(trained, shards, list(df["clip_id"]), resolution)
     cache = ClipCache(shards, size=resolution)  # every clip at the models' resolution: any sizes can batch
     cfs = choose_counterfactuals(df, cfg.counterfactuals, cfg.seed)
     cross = cross_view_goals(df, cfg.counterfactuals)

@@ -40,6 +40,7 @@ class FrozenReward:
         self.needs_goal = model.needs_goal
         self.anchored = model.anchored  # reward_from_features takes the episode start's features
         self._memo: dict = {}  # features of recently seen goal / start images (fixed for a whole RL episode)
+        self._last_matrix: tuple | None = None  # (key, rewards) of the last reward_matrix call
 
     def _encode_memo(self, images) -> torch.Tensor:
         """Features of a small, repeatedly passed array (the RL goal image, the episodes' start frames), computed
@@ -89,11 +90,31 @@ class FrozenReward:
                 out.append(self.model.reward_from_features(fs, fg))
         return torch.cat(out).float().cpu().numpy() if out else np.zeros(0, np.float32)
 
-    @torch.no_grad()
     def reward_matrix(self, frames, goals) -> np.ndarray:
         """Rewards of every frame against every goal: (T, H, W, 3) x (G, H, W, 3) -> (G, T). Each frame and
         each goal is encoded once (the eval stage scores a clip against 1 + 2K goals); an early-fused model encodes
-        each (frame, goal) pair, a goal at a time."""
+        each (frame, goal) pair, a goal at a time.
+
+        The last call's result is kept, keyed by the arrays' content: the eval stage scores a model on its own and
+        again inside an ensemble or Rank2Reward's Eq. 5 that shares it (``load_reward(..., loaded=)``), and the
+        second call on the same clip returns a copy instead of encoding it again."""
+        key = None
+        if isinstance(frames, np.ndarray) and isinstance(goals, np.ndarray):
+            h = hashlib.blake2b(digest_size=16)
+            for a in (frames, goals):
+                a = np.ascontiguousarray(a)
+                h.update(repr((a.shape, a.dtype.str)).encode())
+                h.update(a.data)
+            key = h.digest()
+            if self._last_matrix is not None and self._last_matrix[0] == key:
+                return self._last_matrix[1].copy()
+        out = self._reward_matrix(frames, goals)
+        if key is not None:
+            self._last_matrix = (key, out.copy())
+        return out
+
+    @torch.no_grad()
+    def _reward_matrix(self, frames, goals) -> np.ndarray:
         frames, goals = _as_tensor(frames, self.device), _as_tensor(goals, self.device)
         t, g = frames.shape[0], goals.shape[0]
         fs = torch.cat([self.model.encode(frames[i : i + self.batch_size]) for i in range(0, t, self.batch_size)])
@@ -164,9 +185,19 @@ def load_checkpoint(path: Path, device: str = "cpu") -> tuple[RewardModel, dict]
     return model, ckpt
 
 
-def load_reward(path: str | Path, device: str = "cpu", which: str = "best", batch_size: int = 256):
-    """Serve a trained reward model frozen. ``path``: a model folder of a run, or a checkpoint file."""
+def load_reward(
+    path: str | Path, device: str = "cpu", which: str = "best", batch_size: int = 256, loaded: dict | None = None
+):
+    """Serve a trained reward model frozen. ``path``: a model folder of a run, or a checkpoint file.
+
+    ``loaded``: a dict shared between calls (the eval stage passes one for a whole run): a folder loaded before,
+    on its own or as a member of an ensemble or of Rank2Reward's Eq. 5, is returned as the same object, so its
+    weights are in memory once and its last scores are reused (``FrozenReward.reward_matrix``)."""  # fmt: skip
     path = Path(path)
+    key = (str(path.resolve()), device, which, batch_size)
+    if loaded is not None and key in loaded:
+        return loaded[key]
+    sub = lambda p: load_reward(p, device, which, batch_size, loaded)  # noqa: E731
     if (path / "spec.yaml").exists():
         spec = yaml.safe_load((path / "spec.yaml").read_text()) or {}
         kind = spec.get("kind", "rank2reward")
@@ -174,21 +205,24 @@ def load_reward(path: str | Path, device: str = "cpu", which: str = "best", batc
             members = spec.get("members") or []
             if len(members) < 2:
                 raise ValueError(f"{path / 'spec.yaml'}: an ensemble needs at least 2 members, got {len(members)}")
-            return EnsembleReward([load_reward(path / m, device, which, batch_size) for m in members], path.name)
-        if kind != "rank2reward":
+            out = EnsembleReward([sub(path / m) for m in members], path.name)
+        elif kind != "rank2reward":
             raise ValueError(f"{path / 'spec.yaml'}: unknown kind {kind!r} (rank2reward or ensemble)")
-        rank = load_reward(path / spec["ranking"], device, which, batch_size)
-        disc = load_reward(path / spec["discriminator"], device, which, batch_size)
-        return Rank2RewardCombined(rank, disc, spec["alpha"])
-    if path.is_dir():
-        ckpt = path / f"{which}.pt"
-        if not ckpt.exists():
-            ckpt = path / "last.pt"
-        if not ckpt.exists():
-            raise FileNotFoundError(f"no {which}.pt or last.pt in {path} (is it a `vidreward train` model folder?)")
+        else:
+            out = Rank2RewardCombined(sub(path / spec["ranking"]), sub(path / spec["discriminator"]), spec["alpha"])
     else:
-        ckpt = path
-    if not ckpt.exists():
-        raise FileNotFoundError(f"reward model not found: {path}")
-    model, _ = load_checkpoint(ckpt, device)
-    return FrozenReward(model, device, batch_size)
+        if path.is_dir():
+            ckpt = path / f"{which}.pt"
+            if not ckpt.exists():
+                ckpt = path / "last.pt"
+            if not ckpt.exists():
+                raise FileNotFoundError(f"no {which}.pt or last.pt in {path} (is it a `vidreward train` model folder?)")
+        else:
+            ckpt = path
+        if not ckpt.exists():
+            raise FileNotFoundError(f"reward model not found: {path}")
+        model, _ = load_checkpoint(ckpt, device)
+        out = FrozenReward(model, device, batch_size)
+    if loaded is not None:
+        loaded[key] = out
+    return out
