@@ -29,6 +29,16 @@ def _as_tensor(x, device) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(arr)).to(device)
 
 
+def _content_key(*arrays: np.ndarray) -> bytes:
+    """A digest of the arrays' shapes, dtypes and bytes: the memo key of content passed again in a new array."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(repr((a.shape, a.dtype.str)).encode())
+        h.update(a.data)
+    return h.digest()
+
+
 class FrozenReward:
     """A trained reward model in eval mode, batched, without gradients, on ``device``."""
 
@@ -49,7 +59,7 @@ class FrozenReward:
         arr = np.ascontiguousarray(images) if not isinstance(images, torch.Tensor) else None
         if arr is None or arr.nbytes > 1 << 20:
             return self.model.encode(_as_tensor(images, self.device))
-        key = (arr.shape, hashlib.blake2b(arr.tobytes(), digest_size=16).digest())
+        key = _content_key(arr)
         if key not in self._memo:
             if len(self._memo) >= 8:
                 self._memo.pop(next(iter(self._memo)))
@@ -100,12 +110,7 @@ class FrozenReward:
         second call on the same clip returns a copy instead of encoding it again."""
         key = None
         if isinstance(frames, np.ndarray) and isinstance(goals, np.ndarray):
-            h = hashlib.blake2b(digest_size=16)
-            for a in (frames, goals):
-                a = np.ascontiguousarray(a)
-                h.update(repr((a.shape, a.dtype.str)).encode())
-                h.update(a.data)
-            key = h.digest()
+            key = _content_key(frames, goals)
             if self._last_matrix is not None and self._last_matrix[0] == key:
                 return self._last_matrix[1].copy()
         out = self._reward_matrix(frames, goals)
