@@ -144,3 +144,67 @@ def test_resume_refuses_other_settings_and_keeps_the_saved_config(tmp_path, caps
     # How long and where it runs may change: more steps on another thread count continue the run.
     assert main([*args, "--steps", "200", "--resume", "--threads", "2"]) == 0  # the last --steps counts
     assert [r["step"] for r in rows(out / "eval.csv")] == ["0", "100", "200"]
+
+
+@pytest.fixture(scope="module")
+def reward_run(tmp_path_factory):
+    """A tiny `vidreward train` run: a ranking model and a 2-seed HOLD-R ensemble (weights barely trained: the tests
+    compare where the same reward is computed, not how good it is)."""
+    from factories import brightness_clips, write_frame_shards
+
+    from vidreward.pipeline.train import TrainConfig, run_train
+
+    root = tmp_path_factory.mktemp("reward-run")
+    clips = brightness_clips(6, 8)
+    shards = write_frame_shards(root / "shards", clips, {c: "a" for c in clips},
+                                {c: ("validation" if i >= 5 else "train") for i, c in enumerate(clips)})  # fmt: skip
+    run_train(TrainConfig(shards=shards, output=root / "run", models=["ranking", "hold_r"], ensemble={"hold_r": 2},
+                          steps=2, val_every=1, resolution=16, groups=4, frames_per_group=4, num_workers=0,
+                          threads=1))  # fmt: skip
+    return root / "run"
+
+
+@pytest.mark.parametrize("reward,folder", [("ranking", None), ("hold_r", "hold_r-ens")])
+def test_env_workers_score_frames_as_the_learner_does(reward_run, reward, folder):
+    """``VecEnv(scorer=...)``: each worker scores the frame it rendered against its own episode's start frame; the
+    scores equal the learner's ``RewardFunction.raw`` of the same frames and starts (a ranking model is anchored on
+    the start, an ensemble averages its members), and there are none for a step that renders nothing."""
+    from vidreward.rl_finetune.envs import EnvSpec, VecEnv
+    from vidreward.rl_finetune.rewards import RewardSpec, frozen_reward
+
+    rng = np.random.default_rng(0)
+    goal = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    fn = frozen_reward(RewardSpec(reward), goal, 32, reward_run, model_folder=folder)
+    assert fn.scores_frames
+    with VecEnv(EnvSpec("reach-v3", "corner", size=32, horizon=10, seed=0), 2, scorer=fn.raw) as env:
+        _, start = env.reset()
+        for _step in range(3):
+            *_, frames = env.step(rng.uniform(-1, 1, (2, 4)).astype(np.float32))
+            assert env.scores.shape == (2,) and env.scores.dtype == np.float32
+            np.testing.assert_allclose(env.scores, fn.raw(frames, start), rtol=1e-5, atol=1e-6)
+        if fn.model.anchored:  # the worker's start is its reset frame, not the frame it scores
+            assert not np.allclose(env.scores, fn.raw(frames, frames), atol=1e-4)
+        env.step(np.zeros((2, 4), np.float32), render=False)
+        assert env.scores is None
+    with VecEnv(EnvSpec("reach-v3", "corner", size=32, horizon=10, seed=0), 1) as env:
+        env.reset()
+        env.step(np.zeros((1, 4), np.float32))
+        assert env.scores is None
+
+
+def test_scoring_in_the_env_workers_leaves_the_run_unchanged(tmp_path, expert_shards, reward_run):
+    """The same `vidreward rl` run with the reward scored in the env workers (``--score-in-envs``) and by the learner
+    (the default): the same evaluations, rewards and losses, to float rounding (a worker scores one frame
+    at a time, the learner a batch of one frame per env, and the convolutions may round differently)."""
+    args = ["rl", *COMMON, "--reward", "ranking", "--reward-run", str(reward_run), "--expert-shards",
+            str(expert_shards)]  # fmt: skip
+    for name, extra in (("envs", ["--score-in-envs"]), ("learner", [])):
+        assert main([*args, "--output", str(tmp_path / name), *extra]) == 0
+    for log in ("eval.csv", "train.csv"):
+        a, b = rows(tmp_path / "envs" / log), rows(tmp_path / "learner" / log)
+        assert [r.keys() for r in a] == [r.keys() for r in b] and len(a) >= 2
+        for ra, rb in zip(a, b):
+            for k in ra.keys() - {"steps_per_s", "reward_time_frac"}:
+                x, y = (float(v) if v != "" else np.nan for v in (ra[k], rb[k]))
+                assert x == pytest.approx(y, rel=1e-4, abs=1e-6, nan_ok=True), (log, k)
+    assert float(rows(tmp_path / "envs" / "train.csv")[-1]["base_reward_std"]) > 0  # a reward computed per frame
