@@ -83,12 +83,6 @@ def _rl(p):
     )
     p.add_argument("--device", default="cpu", help="cpu or cuda[:k] (learner and reward models)")
     p.add_argument(
-        "--score-in-envs",
-        action="store_true",
-        help="score frames with the frozen reward in the env workers beside the rendering instead of in the learner "
-        "after each step (CPU only; no faster on a 2-core machine, where the workers already fill the cores)",
-    )
-    p.add_argument(
         "--export-lerobot",
         type=Path,
         default=None,

@@ -103,7 +103,7 @@ class Collector:
             next_state, env_r, succ, next_frame = self.env.step_wait()
             t1 = time.perf_counter()
             if scored:  # frame: the reset frames (s_0)
-                base = self.reward_fn.base(next_frame, env_r, succ, start=frame, raw=self.env.scores)
+                base = self.reward_fn.base(next_frame, env_r, succ, start=frame)
             else:
                 base = np.full(E, np.nan, np.float32)
             self.time_reward += time.perf_counter() - t1

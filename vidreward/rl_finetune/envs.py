@@ -10,10 +10,6 @@ so an episode boundary is the same step for every env.
 Rendering is the main cost of a step (about 50 frames/s per core at 128 px), so ``reset`` and ``step`` take
 ``render``: a run whose reward and agent use no pixels (``sparse``, ``oracle``, state SAC) skips it and gets
 ``None`` for frames.
-
-``scorer``: the frozen part of a learned reward (``RewardFunction.raw``, its model sent to every worker), computed
-where the frame is rendered, against the env's own episode start frame, and handed back beside it
-(``VecEnv.scores``), while the learner runs its gradient update (``vidreward rl --score-in-envs``).
 """
 
 from __future__ import annotations
@@ -42,7 +38,7 @@ class EnvSpec:
             raise ValueError(f"unknown camera {self.camera!r}; choose from {', '.join(CAMERAS)}")
 
 
-def _worker(conn, spec: EnvSpec, index: int, scorer=None) -> None:
+def _worker(conn, spec: EnvSpec, index: int) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
@@ -53,21 +49,20 @@ def _worker(conn, spec: EnvSpec, index: int, scorer=None) -> None:
     env = make_env(spec.task, spec.seed + 1000 * index, max_episode_steps=spec.horizon + 1)
     renderer = FrameRenderer(env, spec.render_size, spec.render_size)
     render = lambda: shard_frame(renderer.render(spec.camera), spec.size, spec.jpeg_quality)
-    episode, start = 0, None
-    score = lambda f: None if scorer is None or f is None else float(scorer(f[None], start[None])[0])  # noqa: E731
+    episode = 0
     try:
         while True:
             cmd, data = conn.recv()
             if cmd == "reset":
                 obs, _ = env.reset(seed=spec.seed + 1000 * index + episode)
                 episode += 1
-                start = render() if data else None
-                conn.send((obs.astype(np.float32), start))
+                conn.send((obs.astype(np.float32), render() if data else None))
             elif cmd == "step":
                 action, want_frame = data
                 obs, reward, _, _, info = env.step(np.asarray(action, np.float32))
-                frame = render() if want_frame else None
-                conn.send((obs.astype(np.float32), float(reward), bool(info["success"]), frame, score(frame)))
+                conn.send(
+                    (obs.astype(np.float32), float(reward), bool(info["success"]), render() if want_frame else None)
+                )
             elif cmd == "close":
                 break
     finally:
@@ -82,19 +77,17 @@ def _stack_frames(frames) -> np.ndarray | None:
 
 class VecEnv:
     """``num_envs`` Meta-World envs; ``reset() -> (obs (E, D), frames (E, H, W, 3))`` and
-    ``step(actions) -> (obs, env_reward (E,), success (E,), frames)``; frames are ``None`` with ``render=False``.
-    With a ``scorer`` each worker scores its frame, and ``scores`` holds the last step's (E,) scores (else None)."""
+    ``step(actions) -> (obs, env_reward (E,), success (E,), frames)``; frames are ``None`` with ``render=False``."""
 
-    def __init__(self, spec: EnvSpec, num_envs: int = 2, scorer=None):
+    def __init__(self, spec: EnvSpec, num_envs: int = 2):
         if num_envs < 1:
             raise ValueError("--num-envs must be at least 1")
         ctx = mp.get_context("spawn")
         self.spec, self.num_envs = spec, num_envs
-        self.scores: np.ndarray | None = None
         self.conns, self.procs = [], []
         for i in range(num_envs):
             parent, child = ctx.Pipe()
-            p = ctx.Process(target=_worker, args=(child, spec, i, scorer), daemon=True)
+            p = ctx.Process(target=_worker, args=(child, spec, i), daemon=True)
             p.start()
             child.close()
             self.conns.append(parent)
@@ -114,8 +107,7 @@ class VecEnv:
             c.send(("step", (a, render)))
 
     def step_wait(self):
-        obs, rew, succ, frames, scores = zip(*[c.recv() for c in self.conns])
-        self.scores = None if scores[0] is None else np.asarray(scores, np.float32)
+        obs, rew, succ, frames = zip(*[c.recv() for c in self.conns])
         return np.stack(obs), np.asarray(rew, np.float32), np.asarray(succ), _stack_frames(frames)
 
     def step(self, actions: np.ndarray, render: bool = True):

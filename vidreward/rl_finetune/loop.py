@@ -83,7 +83,6 @@ class RLConfig:
     log_every: int = 500
     device: str = "cpu"
     threads: int = 1  # torch threads in the learner (env workers use one each)
-    score_in_envs: bool = False  # the frozen reward scored in the env workers (CPU only), not by the learner
     export_lerobot: Path | None = None  # write the last evaluation's episodes as a LeRobot dataset
     resume: bool = False
 
@@ -126,16 +125,7 @@ class RLConfig:
 
 
 # What a resumed run may change: how long and where it runs, what it logs; not what it learns or measures.
-RESUMABLE = (
-    "steps",
-    "resume",
-    "threads",
-    "score_in_envs",
-    "device",
-    "log_every",
-    "eval_learned_return",
-    "export_lerobot",
-)
+RESUMABLE = ("steps", "resume", "threads", "device", "log_every", "eval_learned_return", "export_lerobot")
 
 
 def config_record(cfg: RLConfig) -> dict:
@@ -177,7 +167,7 @@ class Workspace:
             from vidreward.rl_finetune.discriminator import OnlineDiscriminator
 
             self.discriminator = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
-        self.env = self._make_env()
+        self.env = VecEnv(self._env_spec(), cfg.num_envs)
         if cfg.agent == "sac":
             sac_cfg = SACConfig(critic_layer_norm=cfg.critic_layer_norm, init_temperature=cfg.init_temperature)
             self.agent = SACAgent(self.env.state_dim, self.env.action_dim, sac_cfg, cfg.device)
@@ -216,12 +206,6 @@ class Workspace:
     def _env_spec(self) -> EnvSpec:
         c = self.cfg
         return EnvSpec(c.task, c.camera, c.size, c.horizon, c.seed, c.render_size)
-
-    def _make_env(self) -> VecEnv:
-        """The envs; with ``score_in_envs`` (on a CPU) each worker also scores its frames with the frozen reward."""
-        c, fn = self.cfg, self.reward_fn
-        in_envs = c.score_in_envs and c.device == "cpu" and fn.scores_frames
-        return VecEnv(self._env_spec(), c.num_envs, scorer=fn.raw if in_envs else None)
 
     # --- updates ----------------------------------------------------------------------------------------
     def sample_batch(self) -> dict:
@@ -341,7 +325,7 @@ class Workspace:
             self._bar.close()
             self.env.close()
         if not self.evaluator.last:  # resumed at the end: evaluate once more for the recording
-            self.env = self.collector.env = self._make_env()
+            self.env = self.collector.env = VecEnv(self._env_spec(), cfg.num_envs)
             try:
                 self.evaluator(self.step)
             finally:

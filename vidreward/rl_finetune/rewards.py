@@ -78,7 +78,7 @@ class RewardFunction:
         frames already scored as the goal, e.g. a model whose distances are clamped to 0): dividing by a tiny
         ``T`` would blow every reward up by orders of magnitude."""
         if self.spec.name in DISTANCE_REWARDS:
-            raw = self.raw(initial_frames)
+            raw = self._raw(initial_frames)
             scale = float(-3.0 * raw.mean())
             if not np.isfinite(scale) or scale < MIN_HOLD_SCALE:
                 raise ValueError(
@@ -88,31 +88,24 @@ class RewardFunction:
                 )
             self.scale = scale
 
-    @property
-    def scores_frames(self) -> bool:
-        """Whether the base reward has a frozen part computed from the frame (``raw``): a trained model or a baseline
-        distance. The env workers can compute it where they render (``VecEnv(scorer=...)``)."""
-        return self.spec.name in MODEL_REWARDS or self.spec.name in BASELINE_REWARDS
-
-    def base(self, frames: np.ndarray, env_reward: np.ndarray, success: np.ndarray, start: np.ndarray | None = None,
-             raw: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    def base(self, frames: np.ndarray, env_reward: np.ndarray, success: np.ndarray, start: np.ndarray | None = None
+             ) -> np.ndarray:  # fmt: skip
         """Collection-time reward of ``frames`` (E, H, W, 3); ``start``: each env's episode reset frame, Rank2Reward's
-        ``s_0`` for the ranking term. ``raw``: ``raw(frames, start)`` computed already (by the env workers)."""
+        ``s_0`` for the ranking term."""
         name = self.spec.name
         if name == "sparse":
             return success.astype(np.float32)
         if name == "oracle":
             return env_reward.astype(np.float32)
         if name in MODEL_REWARDS or name in BASELINE_REWARDS:
-            r = (self.raw(frames, start) if raw is None else np.asarray(raw, np.float32)) / self.scale
+            r = self._raw(frames, start) / self.scale
             if self.spec.plus_sparse:
                 r = r + success.astype(np.float32)
             return r.astype(np.float32)
         return np.zeros(len(frames), np.float32)  # gail / airl / vice: all in the D term
 
-    def raw(self, frames: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
-        """The frozen reward's own score of ``frames`` (B, H, W, 3), before HOLD's ``T`` and the sparse term. Picklable
-        with its model, goal and baseline: ``VecEnv(scorer=reward_fn.raw)`` runs it in each env worker."""
+    def _raw(self, frames: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+        """The frozen reward's own score, before HOLD's ``T`` and the sparse term."""
         if self.spec.name in BASELINE_REWARDS:
             return self.baseline.reward(frames, self.goal)
         goal = self.goal if getattr(self.model, "needs_goal", True) else None
