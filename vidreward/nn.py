@@ -1,4 +1,4 @@
-"""Network pieces shared by the reward models and the RL agents: one MLP, one random crop-and-shift."""
+"""Network pieces shared by the reward models and the RL agents: one MLP, one Adam, one random crop-and-shift."""
 
 from __future__ import annotations
 
@@ -16,6 +16,13 @@ def mlp(inp: int, hidden: int, out: int, depth: int = 2, layer_norm: bool = Fals
         d = hidden
     layers.append(nn.Linear(d, out))
     return nn.Sequential(*layers)
+
+
+def adam(params, lr: float) -> torch.optim.Adam:
+    """The RL learners' Adam: ``foreach=True`` updates all of a network's tensors with one kernel per operation
+    instead of a loop over them (on a CPU the default is the loop). Bit-identical parameters after 200 SAC updates,
+    and a whole SAC update 1.1x faster on this 2-core CPU (docs/BENCHMARKS.md, "Adam over all tensors at once")."""
+    return torch.optim.Adam(params, lr=lr, foreach=True)
 
 
 def random_crop_shift(

@@ -62,3 +62,28 @@ def test_init_temperature_reaches_the_agent_and_is_checked(tmp_path, capsys):
             RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "y", init_temperature=bad)
     with pytest.raises(ValueError, match="--init-temperature is a SAC option"):
         RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "z", agent="drqv2", init_temperature=0.01)
+
+
+def test_the_learners_adam_updates_all_tensors_at_once_with_the_default_adams_numbers():
+    """``vidreward.nn.adam`` (foreach) against torch's default Adam (a loop over tensors on a CPU): the same SAC
+    parameters to the bit after 50 updates, so the RL results committed before it reproduce."""
+    from vidreward.nn import adam
+
+    batch = _batch(64, 39, 4, seed=1)
+    params = []
+    for foreach in (True, False):
+        torch.manual_seed(0)
+        agent = SACAgent(39, 4, SACConfig(hidden=32))
+        assert all(o.defaults["foreach"] for o in (agent.actor_opt, agent.critic_opt, agent.alpha_opt))
+        if not foreach:
+            agent.actor_opt = torch.optim.Adam(agent.actor.parameters(), lr=3e-4)
+            agent.critic_opt = torch.optim.Adam(agent.critic.parameters(), lr=3e-4)
+            agent.alpha_opt = torch.optim.Adam([agent.log_alpha], lr=3e-4)
+        torch.manual_seed(1)
+        for i in range(50):
+            agent.update(batch, i)
+        params.append(
+            torch.cat([p.detach().flatten() for p in [*agent.actor.parameters(), *agent.critic.parameters()]])
+        )
+    assert torch.equal(params[0], params[1])
+    assert adam([torch.zeros(2, requires_grad=True)], 1e-3).defaults["foreach"] is True

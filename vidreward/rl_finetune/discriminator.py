@@ -13,6 +13,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from vidreward.models.encoder import ConvEncoder, EncoderConfig, Preprocess
+from vidreward.nn import adam
 
 
 class OnlineDiscriminator(nn.Module):
@@ -25,7 +26,7 @@ class OnlineDiscriminator(nn.Module):
         self.head = nn.Linear(64, 1)
         self.to(device)
         self.device = device
-        self.opt = torch.optim.Adam(self.parameters(), lr=lr)
+        self.opt = adam(self.parameters(), lr)
         self.updates = 0
 
     def logits(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:

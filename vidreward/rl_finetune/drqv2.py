@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from vidreward.nn import mlp, random_crop_shift
+from vidreward.nn import adam, mlp, random_crop_shift
 from vidreward.rl_finetune.common import TwinQ, soft_update
 
 
@@ -81,9 +81,9 @@ class DrQv2Agent:
         self.actor = Actor(self.encoder.repr_dim, action_dim, cfg.feature_dim, cfg.hidden).to(device)
         self.critic = Critic(self.encoder.repr_dim, action_dim, cfg.feature_dim, cfg.hidden).to(device)
         self.critic_target = copy.deepcopy(self.critic)
-        self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.lr)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
+        self.encoder_opt = adam(self.encoder.parameters(), cfg.lr)
+        self.actor_opt = adam(self.actor.parameters(), cfg.lr)
+        self.critic_opt = adam(self.critic.parameters(), cfg.lr)
 
     def stddev(self, step: int) -> float:
         frac = min(1.0, step / max(1, self.cfg.std_steps))

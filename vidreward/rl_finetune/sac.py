@@ -14,7 +14,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from vidreward.nn import mlp
+from vidreward.nn import adam, mlp
 from vidreward.rl_finetune.common import TwinQ, soft_update
 
 
@@ -39,9 +39,9 @@ class SACAgent:
         self.critic_target = copy.deepcopy(self.critic)
         self.log_alpha = torch.tensor(np.log(cfg.init_temperature), device=device, requires_grad=True)
         self.target_entropy = -float(action_dim)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr)
+        self.actor_opt = adam(self.actor.parameters(), cfg.lr)
+        self.critic_opt = adam(self.critic.parameters(), cfg.lr)
+        self.alpha_opt = adam([self.log_alpha], cfg.lr)
 
     def _dist(self, state: torch.Tensor):
         mu, log_std = self.actor(state).chunk(2, -1)
