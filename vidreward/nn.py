@@ -20,8 +20,9 @@ def mlp(inp: int, hidden: int, out: int, depth: int = 2, layer_norm: bool = Fals
 
 def adam(params, lr: float) -> torch.optim.Adam:
     """The RL learners' Adam: ``foreach=True`` updates all of a network's tensors with one kernel per operation
-    instead of a loop over them (on a CPU the default is the loop). Bit-identical parameters after 200 SAC updates,
-    and a whole SAC update 1.1x faster on this 2-core CPU (docs/BENCHMARKS.md, "Adam over all tensors at once")."""
+    instead of a loop over them (a CPU's default). The same parameters to the bit (tests/rl_finetune/test_sac.py);
+    one SAC update 1.0-1.1x faster on this 2-core CPU, a whole run within noise (docs/BENCHMARKS.md, "Where an RL
+    step's time goes")."""
     return torch.optim.Adam(params, lr=lr, foreach=True)
 
 
