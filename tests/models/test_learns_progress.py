@@ -42,9 +42,13 @@ def result(request, tmp_path_factory):
         clips[f"c{i:02d}"] = moving_object_clip(rng, int(rng.integers(2, SIZE - 6)))
         splits[f"c{i:02d}"] = "test" if i >= 28 else ("validation" if i >= 24 else "train")
     shards = write_frame_shards(root / "shards", clips, {c: "slide" for c in clips}, splits)
+    # Early fusion's discriminator encodes every (frame, goal) pair and learns the same-label counterfactual more
+    # slowly: at 300 steps its cf_auroc_same_label ranged 0.64-0.90 with the thread count, the seed and the CPU
+    # (0.67 on an AVX2-only EPYC, above 0.7 on the AVX-512 machines before), at 600 steps 0.91.
+    disc_steps = {"discriminator": 600} if request.param == "early" else {}
     run_train(TrainConfig(shards=shards, output=root / "run", models=["ranking", "discriminator"], steps=300,
-                          val_every=100, resolution=SIZE, groups=16, frames_per_group=6, num_workers=0,
-                          threads=2, pairing=request.param))  # fmt: skip
+                          model_steps=disc_steps, val_every=100, resolution=SIZE, groups=16, frames_per_group=6,
+                          num_workers=0, threads=2, pairing=request.param))  # fmt: skip
     metrics = evaluate(EvalConfig(run=root / "run", shards=shards, output=root / "out", split="test",
                                   models=["ranking", "discriminator"], counterfactuals=3))["metrics"]["models"]  # fmt: skip
     return {**metrics, "pairing": request.param}
