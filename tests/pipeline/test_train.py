@@ -64,9 +64,10 @@ def test_all_models_serve_through_load_reward(shards, tmp_path):
     np.testing.assert_allclose(r2r.reward(frames, goal), expected, rtol=1e-5)
     free = load_reward(tmp_path / "run" / "ranking_goalfree")
     assert free.reward(frames, None).shape == (12,)
-    # HOLD: the goal itself scores exactly 0 (d(g, g) baseline subtracted), everything else <= 0.
+    # HOLD: the goal itself scores 0 (d(g, g) baseline subtracted; to float rounding: d(g, g) of the goal in a batch of
+    # frames and of the goal alone can differ in the last bit on some CPUs), everything else <= 0.
     hold = load_reward(tmp_path / "run" / "hold_r").reward(np.concatenate([frames, goal[None]]), goal)
-    assert hold[-1] == 0.0 and (hold <= 0).all()
+    assert abs(hold[-1]) < 1e-6 and (hold <= 0).all()
     with pytest.raises(ValueError, match="goal-conditioned"):
         load_reward(tmp_path / "run" / "hold_c").reward(frames, None)
     with pytest.raises(FileNotFoundError):
