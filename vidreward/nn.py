@@ -1,6 +1,9 @@
-"""Network pieces shared by the reward models and the RL agents: one MLP, one Adam, one random crop-and-shift."""
+"""Network pieces shared by the reward models and the RL agents: one MLP, one Adam, one weight average, one random
+crop-and-shift."""
 
 from __future__ import annotations
+
+from contextlib import contextmanager
 
 import torch
 import torch.nn.functional as F
@@ -24,6 +27,52 @@ def adam(params, lr: float) -> torch.optim.Adam:
     one SAC update 1.0-1.1x faster on this 2-core CPU, a whole run within noise (docs/BENCHMARKS.md, "Where an RL
     step's time goes")."""
     return torch.optim.Adam(params, lr=lr, foreach=True)
+
+
+class WeightEMA:
+    """An exponential moving average of a model's trainable weights (Polyak averaging; Izmailov et al.'s point that
+    averaged weights sit in a wider, flatter part of the loss surface than the last iterate): after every optimiser
+    step ``shadow <- d * shadow + (1 - d) * weights`` with ``d = min(decay, (1 + n) / (10 + n))`` at update ``n``
+    (TensorFlow's ``ExponentialMovingAverage`` warm-up, so the random initialisation is forgotten within the first
+    steps). ``applied()`` swaps the averaged weights into the model (for validation and saving) and back, without a
+    second copy of the model or of any frozen trunk and its feature cache."""
+
+    def __init__(self, params, decay: float):
+        if not 0.0 < decay < 1.0:
+            raise ValueError(f"EMA decay must be in (0, 1), got {decay}")
+        self.params = [p for p in params if p.requires_grad]
+        self.shadow = [p.detach().clone() for p in self.params]
+        self.decay, self.updates = decay, 0
+
+    @torch.no_grad()
+    def update(self) -> None:
+        self.updates += 1
+        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        for s, p in zip(self.shadow, self.params):
+            s.lerp_(p.detach(), 1.0 - d)
+
+    def _swap(self) -> None:
+        for i, p in enumerate(self.params):
+            p.data, self.shadow[i] = self.shadow[i], p.data
+
+    @contextmanager
+    def applied(self):
+        """The model holds the averaged weights inside the block, its own again after it (also on an error)."""
+        self._swap()
+        try:
+            yield
+        finally:
+            self._swap()
+
+    def state_dict(self) -> dict:
+        return {"decay": self.decay, "updates": self.updates, "shadow": [s.clone() for s in self.shadow]}
+
+    def load_state_dict(self, state: dict) -> None:
+        if len(state["shadow"]) != len(self.shadow):
+            raise ValueError(f"EMA state holds {len(state['shadow'])} tensors, the model {len(self.shadow)}")
+        self.decay, self.updates = state["decay"], state["updates"]
+        for s, v in zip(self.shadow, state["shadow"]):
+            s.copy_(v)
 
 
 def random_crop_shift(

@@ -351,3 +351,36 @@ def test_stacked_frame_and_goal_are_augmented_alike():
     assert not torch.allclose(out[:, :3], pre.normalise(x))  # and augmented
     torch.manual_seed(0)
     torch.testing.assert_close(pre.normalise(x, augment=True), out[:, :3])  # as a single frame is
+
+
+def test_weight_ema_follows_the_formula_swaps_in_and_back_and_resumes():
+    from vidreward.nn import WeightEMA
+
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(3, 4), torch.nn.LayerNorm(4))
+    net[1].weight.requires_grad_(False)  # frozen tensors are not averaged
+    ema = WeightEMA(net.parameters(), decay=0.9)
+    assert len(ema.shadow) == 3
+    w = net[0].weight
+    expected = w.detach().clone()
+    for n in range(1, 6):
+        with torch.no_grad():
+            w.add_(1.0)
+        ema.update()
+        d = min(0.9, (1 + n) / (10 + n))
+        expected = d * expected + (1 - d) * w.detach()
+    torch.testing.assert_close(ema.shadow[0], expected)
+    raw = w.detach().clone()
+    with ema.applied():
+        torch.testing.assert_close(net[0].weight, expected)  # the model itself holds the average
+        assert net[0].weight is w  # same parameter object: the optimiser's state stays keyed to it
+    torch.testing.assert_close(w, raw)
+    with pytest.raises(RuntimeError), ema.applied():
+        raise RuntimeError("validation failed")
+    torch.testing.assert_close(w, raw)  # swapped back on an error too
+    again = WeightEMA(net.parameters(), decay=0.5)
+    again.load_state_dict(ema.state_dict())
+    assert again.decay == 0.9 and again.updates == 5
+    torch.testing.assert_close(again.shadow[0], expected)
+    with pytest.raises(ValueError, match=r"decay must be in \(0, 1\)"):
+        WeightEMA(net.parameters(), decay=1.0)

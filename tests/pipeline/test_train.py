@@ -11,7 +11,8 @@ import yaml
 from factories import brightness_clips, write_frame_shards
 
 from vidreward.eval.metrics import mean_voc
-from vidreward.models import build_model, load_reward
+from vidreward.models import ModelConfig, build_model, load_reward
+from vidreward.nn import WeightEMA
 from vidreward.pipeline.train import TrainConfig, TrainingDiverged, native_bf16, run_train
 
 TINY = dict(resolution=16, groups=8, frames_per_group=4, num_workers=0, threads=1)
@@ -308,6 +309,49 @@ def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path)
         run_train(TrainConfig(output=tmp_path / "part", steps=12, resume=True, **{**base, "lr": 1e-3, "seed": 1}))
     assert (tmp_path / "part" / "hold_r" / "config.yaml").read_text() == saved
     assert len(rows(tmp_path / "part" / "hold_r" / "metrics.csv")) == 2
+
+
+def test_ema_serves_the_weight_average_chosen_on_its_own_score_and_resumes_exactly(shards, tmp_path):
+    root, clips = shards
+    base = dict(shards=root, models=["hold_r"], val_every=5, ema={"hold_r": 0.8}, **TINY)
+    run_train(TrainConfig(output=tmp_path / "full", steps=10, **base))
+    run_train(TrainConfig(output=tmp_path / "plain", steps=10, **{**base, "ema": {}}))
+    run_train(TrainConfig(output=tmp_path / "part", steps=5, **base))
+    run_train(TrainConfig(output=tmp_path / "part", steps=10, resume=True, **base))
+    full, plain = tmp_path / "full" / "hold_r", tmp_path / "plain" / "hold_r"
+    m, p = rows(full / "metrics.csv"), rows(plain / "metrics.csv")
+    # averaging changes what is served, not training: the raw weights follow the run without --ema
+    assert [r["train/loss"] for r in m] == [r["train/loss"] for r in p]
+    assert [r["val/voc_raw"] for r in m] == [r["val/voc"] for r in p]
+    assert [r["val/voc"] for r in m] != [r["val/voc_raw"] for r in m]
+    best, raw = (torch.load(full / f, weights_only=False) for f in ("best.pt", "best-raw.pt"))
+    assert best["weights"] == "ema" and raw["weights"] == "raw" and best["ema_decay"] == 0.8
+    assert best["best"] == max(float(r["val/voc"]) for r in m)
+    last = torch.load(full / "last.pt", weights_only=False)
+    assert last["ema"]["updates"] == 10
+    if best["step"] == 10:  # best.pt's weights are the average last.pt keeps beside the raw weights
+        model = build_model("hold_r", ModelConfig.from_dict(last["model_config"]))
+        model.load_state_dict(last["model"])
+        ema = WeightEMA(model.parameters(), 0.5)
+        ema.load_state_dict(last["ema"])
+        with ema.applied():
+            for k, v in model.state_dict().items():
+                torch.testing.assert_close(best["model"][k], v)
+    diff = max((best["model"][k] - raw["model"][k]).abs().max().item() for k in best["model"])
+    assert diff > 0
+    frames = clips["clip08"]
+    r = load_reward(full).reward(frames, frames[-1])
+    assert r.shape == (12,) and np.isfinite(r).all()
+    # a resumed run continues the average from last.pt: the same checkpoints as the uninterrupted run
+    a, b = (torch.load(tmp_path / d / "hold_r" / "best.pt", weights_only=False)["model"] for d in ("full", "part"))
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match=r"other settings .*ema"):
+        run_train(TrainConfig(output=tmp_path / "part", steps=12, resume=True, **{**base, "ema": {"hold_r": 0.9}}))
+    with pytest.raises(ValueError, match=r"--ema decays must be in \(0, 1\), got hold_r=1.5"):
+        TrainConfig(output=tmp_path / "x", **{**base, "ema": {"hold_r": 1.5}})
+    with pytest.raises(ValueError, match="--ema names nope"):
+        TrainConfig(output=tmp_path / "x", **{**base, "ema": {"nope": 0.9}})
 
 
 def test_resume_refuses_other_shards(shards, tmp_path):

@@ -7,11 +7,13 @@ on GPU). A run folder per model::
     RUN/<model>/config.yaml      resolved train + model config, git commit, manifest fingerprint
     RUN/<model>/metrics.csv      step, train/loss, the model's own metrics, val/voc or val/auroc
     RUN/<model>/best.pt last.pt  checkpoints (model, optimiser, step, best score)
+    RUN/<model>/best-raw.pt      with ``--ema``: best.pt serves the weights' moving average, this the raw weights
     RUN/rank2reward/spec.yaml    when ranking and discriminator are both trained: Eq. 5 with alpha
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import multiprocessing as mp
@@ -37,6 +39,7 @@ from vidreward.models import MODEL_VARIANTS, REWARD_MODELS, FrozenReward, ModelC
 from vidreward.models.base import PAIRINGS
 from vidreward.models.encoder import EncoderConfig, is_frozen
 from vidreward.models.feature_cache import attach_feature_cache
+from vidreward.nn import WeightEMA
 
 log = logging.getLogger(__name__)
 DEFAULT_MODELS = ("ranking", "discriminator", "hold_r", "hold_c")
@@ -69,6 +72,9 @@ class TrainConfig:
     model_steps: dict[str, int] = field(default_factory=dict)  # per-model overrides of steps, e.g. {"ranking": 6000}
     ensemble: dict[str, int] = field(default_factory=dict)  # {"hold_r": 3}: also train that model with seeds seed+1,
     # seed+2 (folders hold_r-seed1, ...) and serve their mean as hold_r-ens (a spec.yaml; EnsembleReward)
+    ema: dict[str, float] = field(default_factory=dict)  # {"hold_r": 0.999}: serve (best.pt) that model's
+    # exponential moving average of weights (vidreward.nn.WeightEMA), chosen on its own validation score; the raw
+    # weights' best goes to best-raw.pt, both scores to metrics.csv
     groups: int = 16  # clips per batch (partner pairs); frames per batch = groups * frames_per_group
     frames_per_group: int = 8
     lr: float = 3e-4
@@ -122,6 +128,12 @@ class TrainConfig:
             )
         if any(k < 2 for k in self.ensemble.values()):
             raise ValueError(f"--ensemble needs at least 2 members per model, got {self.ensemble}")
+        odd = [m for m in self.ema if m not in known]
+        if odd:
+            raise ValueError(f"--ema names {', '.join(odd)}; choose from {', '.join(known)}")
+        bad = [f"{m}={d}" for m, d in self.ema.items() if not 0.0 < d < 1.0]
+        if bad:
+            raise ValueError(f"--ema decays must be in (0, 1), got {', '.join(bad)}")
         if any(n < 1 for n in self.model_steps.values()):
             raise ValueError(f"--model-steps must be positive, got {self.model_steps}")
         bad = sorted({p for p in self.model_pairing.values() if p not in PAIRINGS})
@@ -364,8 +376,8 @@ def train_model(
         device = f"cuda:{local_rank}"
     folder = folder or name
     out, steps = cfg.output / folder, cfg.steps_for(name)
-    last_path, best_path = out / "last.pt", out / "best.pt"
-    start, best, resumed = 0, -math.inf, None
+    last_path, best_path, raw_path = out / "last.pt", out / "best.pt", out / "best-raw.pt"
+    start, best, best_raw, resumed = 0, -math.inf, -math.inf, None
     if out.exists() and any(out.iterdir()) and not cfg.force:
         if not cfg.resume:
             raise FileExistsError(f"{out} already exists; pass --resume to continue it or --force to overwrite it")
@@ -380,12 +392,15 @@ def train_model(
     model = build_model(name, mcfg).to(device)
     model.train_bf16 = cfg.precision == "bf16"
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    ema = WeightEMA(model.parameters(), cfg.ema[name]) if name in cfg.ema else None
     if resumed is not None:
         check_resumable(last_path, resumed.get("model_config", {}), mcfg)
         check_resumable_settings(out, cfg, shards.fingerprint())
         model.load_state_dict(resumed["model"])
         opt.load_state_dict(resumed["optimizer"])
-        start, best = resumed["step"], resumed["best"]
+        start, best, best_raw = resumed["step"], resumed["best"], resumed.get("best_raw", -math.inf)
+        if ema is not None and "ema" in resumed:
+            ema.load_state_dict(resumed["ema"])
         if start >= steps:
             log.info("%s: already trained %d steps", name, start)
             return {"model": folder, "step": start, "best": best}
@@ -414,10 +429,18 @@ def train_model(
     validator = Validator(shards, val_ids, cfg.val_clips, cfg.seed, cfg.resolution) if rank == 0 and val_ids else None
     metrics = CSVLog(out / "metrics.csv", resume=resumed is not None, keep_until=start) if rank == 0 else None
 
-    def save(path: Path, step: int) -> None:
+    def save(path: Path, step: int, averaged: bool = False) -> None:
+        """``averaged``: the EMA weights as ``model`` (what best.pt serves); last.pt keeps the raw weights, which
+        training resumes from, and the EMA beside them."""
         tmp = path.with_suffix(".pt.tmp")
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "best": best,
-                    "model_name": name, "model_config": model.cfg.to_dict()}, tmp)  # fmt: skip
+        with ema.applied() if averaged else contextlib.nullcontext():
+            state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "best": best,
+                     "model_name": name, "model_config": model.cfg.to_dict()}  # fmt: skip
+            if ema is not None:
+                state.update(best_raw=best_raw, ema_decay=ema.decay, weights="ema" if averaged else "raw")
+                if not averaged:
+                    state["ema"] = ema.state_dict()
+            torch.save(state, tmp)
         os.replace(tmp, path)
 
     model.train()
@@ -438,13 +461,26 @@ def train_model(
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+        if ema is not None:
+            ema.update()
         running.append(loss.item())
         bar.update(1)
         if rank == 0 and (step % cfg.val_every == 0 or step == steps):
             row = {"step": step, "train/loss": float(np.mean(running)), "time_s": round(time.time() - t0, 2),
                    **{f"train/{k}": float(v) for k, v in m.items()}, val_key: float("nan")}  # fmt: skip
             running = []
-            if validator is not None:
+            if validator is not None and ema is not None:  # the served weights are the average, chosen on theirs
+                raw = validator(model, device)[val_key]
+                with ema.applied():
+                    row.update(validator(model, device))
+                row[f"{val_key}_raw"] = raw
+                if raw >= best_raw or not raw_path.exists():
+                    best_raw = raw
+                    save(raw_path, step)
+                if row[val_key] >= best or not best_path.exists():
+                    best = row[val_key]
+                    save(best_path, step, averaged=True)
+            elif validator is not None:
                 row.update(validator(model, device))
                 score = row[val_key]
                 if score >= best or not best_path.exists():  # ties: the later step (a saturated metric)
@@ -460,7 +496,7 @@ def train_model(
         log.info("%s: %d frames ran through the frozen trunk during training and validation (cache misses)", name,
                  model.feature_cache.computed)  # fmt: skip
     if rank == 0 and not best_path.exists():
-        save(best_path, step)
+        save(best_path, step, averaged=ema is not None)
     return {"model": folder, "step": step, "best": best}
 
 

@@ -30,6 +30,17 @@ _model_pairing = _per_model("PAIRING", bool, str)
 _ensemble = _per_model("K", str.isdigit, int)
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+_ema = _per_model("DECAY", _is_float, float)
+
+
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
 def _train(p):
     from vidreward.models.base import PAIRINGS
@@ -46,6 +57,9 @@ def _train(p):
     p.add_argument("--ensemble", type=_ensemble, default={}, metavar="MODEL=K,...",
                    help="also train MODEL with seeds --seed+1 ... --seed+K-1 (folders MODEL-seedN) and serve the "
                         "mean of the K as MODEL-ens, e.g. hold_r=3")  # fmt: skip
+    p.add_argument("--ema", type=_ema, default={}, metavar="MODEL=DECAY,...",
+                   help="serve MODEL's exponential moving average of weights (best.pt, chosen on its own validation "
+                        "score; the raw weights' best in best-raw.pt), e.g. hold_r=0.999")  # fmt: skip
     p.add_argument("--batch-size", type=int, default=None, help="frames per batch (groups x frames-per-group)")
     p.add_argument("--frames-per-group", type=int, default=d["frames_per_group"].default)
     p.add_argument("--lr", type=float, default=d["lr"].default)
@@ -107,7 +121,7 @@ def _train(p):
         if not (a.shards / "manifest.parquet").exists():
             raise UserError(f"no manifest.parquet in {a.shards} (run `vidreward shards` first)")
         cfg = TrainConfig(
-            shards=a.shards, output=a.output, models=a.models, steps=a.steps, model_steps=a.model_steps, ensemble=a.ensemble, groups=groups,
+            shards=a.shards, output=a.output, models=a.models, steps=a.steps, model_steps=a.model_steps, ensemble=a.ensemble, ema=a.ema, groups=groups,
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
