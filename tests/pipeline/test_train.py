@@ -311,7 +311,7 @@ def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path)
     assert len(rows(tmp_path / "part" / "hold_r" / "metrics.csv")) == 2
 
 
-def test_ema_serves_the_weight_average_chosen_on_its_own_score_and_resumes_exactly(shards, tmp_path):
+def test_ema_serves_the_weight_average_chosen_on_its_own_score_and_resumes_exactly(shards, tmp_path, caplog):
     root, clips = shards
     base = dict(shards=root, models=["hold_r"], val_every=5, ema={"hold_r": 0.8}, **TINY)
     run_train(TrainConfig(output=tmp_path / "full", steps=10, **base))
@@ -352,6 +352,9 @@ def test_ema_serves_the_weight_average_chosen_on_its_own_score_and_resumes_exact
         TrainConfig(output=tmp_path / "x", **{**base, "ema": {"hold_r": 1.5}})
     with pytest.raises(ValueError, match="--ema names nope"):
         TrainConfig(output=tmp_path / "x", **{**base, "ema": {"nope": 0.9}})
+    with caplog.at_level("WARNING"):  # averaging asked for a model the run does not train is named, not dropped
+        run_train(TrainConfig(output=tmp_path / "z", steps=2, **{**base, "ema": {"ranking": 0.9}}))
+    assert "--ema ranking: not trained in this run (--models hold_r); ignored" in caplog.text
 
 
 def test_resume_refuses_other_shards(shards, tmp_path):

@@ -469,23 +469,18 @@ def train_model(
             row = {"step": step, "train/loss": float(np.mean(running)), "time_s": round(time.time() - t0, 2),
                    **{f"train/{k}": float(v) for k, v in m.items()}, val_key: float("nan")}  # fmt: skip
             running = []
-            if validator is not None and ema is not None:  # the served weights are the average, chosen on theirs
-                raw = validator(model, device)[val_key]
-                with ema.applied():
+            if validator is not None:
+                if ema is not None:  # the raw weights' own best, beside the served average
+                    raw = row[f"{val_key}_raw"] = validator(model, device)[val_key]
+                    if raw >= best_raw or not raw_path.exists():
+                        best_raw = raw
+                        save(raw_path, step)
+                with ema.applied() if ema is not None else contextlib.nullcontext():
                     row.update(validator(model, device))
-                row[f"{val_key}_raw"] = raw
-                if raw >= best_raw or not raw_path.exists():
-                    best_raw = raw
-                    save(raw_path, step)
-                if row[val_key] >= best or not best_path.exists():
-                    best = row[val_key]
-                    save(best_path, step, averaged=True)
-            elif validator is not None:
-                row.update(validator(model, device))
                 score = row[val_key]
                 if score >= best or not best_path.exists():  # ties: the later step (a saturated metric)
                     best = score
-                    save(best_path, step)
+                    save(best_path, step, averaged=ema is not None)
             metrics.write(row)
             save(last_path, step)
             bar.set_postfix(loss=f"{row['train/loss']:.3f}", **{val_key.split("/")[1]: f"{row[val_key]:.3f}"})
@@ -561,7 +556,7 @@ def run_train(cfg: TrainConfig) -> list[dict]:
     torch.set_num_threads(threads)
     listed = [] if isinstance(cfg.shared_draw, bool) else cfg.shared_draw
     for flag, per_model in (("--model-steps", cfg.model_steps), ("--model-pairing", cfg.model_pairing),
-                            ("--shared-draw", listed)):  # fmt: skip
+                            ("--shared-draw", listed), ("--ema", cfg.ema)):  # fmt: skip
         idle = [m for m in per_model if m not in cfg.models]
         if idle and rank == 0:
             log.warning(
