@@ -179,6 +179,46 @@ def test_shared_draw_and_spatial_pairing_refuse_or_flag_flags_they_cannot_use(tm
     assert "cross-view-prob" not in caplog.text
 
 
+def test_model_crop_scale_sets_one_models_zoom_and_is_checked(shards, tmp_path, capsys, monkeypatch):
+    """--model-crop-scale ranking=1: the ranking model trains as a run whose encoder crops at scale 1 (the same losses),
+    HOLD-R keeps the default 0.8, the saved configs say so, a resume with another scale is refused naming the flag,
+    and bad values stop before any folder is made."""
+    from vidreward.pipeline.cli import main
+
+    root, _ = shards
+    base = dict(shards=root, steps=4, val_every=2, **TINY)
+    run_train(TrainConfig(output=tmp_path / "mixed", models=["ranking", "hold_r"], model_crop_scale={"ranking": 1.0},
+                          **base))  # fmt: skip
+    saved = lambda run, m: yaml.safe_load((tmp_path / run / m / "config.yaml").read_text())["model_config"]["encoder"]
+    assert saved("mixed", "ranking")["crop_scale"] == 1.0 and saved("mixed", "hold_r")["crop_scale"] == 0.8
+    # the same losses as a run whose encoder default is 1: the flag changes that one field and nothing else
+    plain = TrainConfig.model_config
+
+    def zoomless(self, model=None):  # an encoder whose own default is scale 1
+        c = plain(self, model)
+        c.encoder.crop_scale = 1.0
+        return c
+
+    with monkeypatch.context() as m:
+        m.setattr(TrainConfig, "model_config", zoomless)
+        run_train(TrainConfig(output=tmp_path / "alone", models=["ranking"], **base))
+    losses = lambda run: [float(r["train/loss"]) for r in rows(tmp_path / run / "ranking" / "metrics.csv")]
+    assert losses("mixed") == pytest.approx(losses("alone"), rel=1e-5)
+    run_train(TrainConfig(output=tmp_path / "default", models=["ranking"], **base))
+    assert losses("default") != pytest.approx(losses("mixed"), rel=1e-5)  # the zoom draw is part of the loss
+    with pytest.raises(ValueError, match=r"--model-crop-scale 1.0 \(now 0.8\); resume with the same flags"):
+        run_train(TrainConfig(output=tmp_path / "mixed", models=["ranking"], resume=True, **{**base, "steps": 6}))
+    for bad in ({"ranking": 0.0}, {"ranking": 1.5}, {"ranking": float("nan")}):
+        with pytest.raises(ValueError, match="^--model-crop-scale must be in \\(0, 1\\]"):
+            TrainConfig(output=tmp_path / "x", **{**base, "model_crop_scale": bad})
+    with pytest.raises(ValueError, match="--model-crop-scale names rank;"):
+        TrainConfig(output=tmp_path / "x", model_crop_scale={"rank": 1.0}, **base)
+    with pytest.raises(SystemExit):
+        main(["train", "--shards", str(root), "--output", str(tmp_path / "y"), "--model-crop-scale", "ranking=big"])
+    assert "expected MODEL=SCALE, got 'ranking=big'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
 def test_model_pairing_gives_one_model_its_own_pairing(shards, tmp_path, capsys):
     """--model-pairing hold_r=early_concat: HOLD-R trains early-fused, the others with --pairing, each as a run of
     that pairing alone would train it, and the saved configs (what eval and RL load) say so."""

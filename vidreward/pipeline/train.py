@@ -98,6 +98,8 @@ class TrainConfig:
     # relational wins on the unseen camera and the egocentric view but fails two behaviour tests (docs/BENCHMARKS.md)
     pairing: str = "concat"
     model_pairing: dict[str, str] = field(default_factory=dict)  # per-model pairing, e.g. {"hold_r": "early_concat"}
+    model_crop_scale: dict[str, float] = field(default_factory=dict)  # per-model random resized crop's smallest
+    # side fraction (the encoder's default 0.8 elsewhere), e.g. {"ranking": 1.0}: shift and colour jitter only
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
     val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split
@@ -117,7 +119,8 @@ class TrainConfig:
             raise ValueError(f"unknown model(s) {', '.join(bad)}; choose from {', '.join(known)}")
         if self.steps < 1:
             raise ValueError(f"--steps must be positive, got {self.steps}")
-        for flag, per_model in (("--model-steps", self.model_steps), ("--model-pairing", self.model_pairing)):
+        for flag, per_model in (("--model-steps", self.model_steps), ("--model-pairing", self.model_pairing),
+                                ("--model-crop-scale", self.model_crop_scale)):  # fmt: skip
             odd = [m for m in per_model if m not in known]
             if odd:
                 raise ValueError(f"{flag} names {', '.join(odd)}; choose from {', '.join(known)}")
@@ -134,6 +137,9 @@ class TrainConfig:
         bad = [f"{m}={d}" for m, d in self.ema.items() if not 0.0 < d < 1.0]
         if bad:
             raise ValueError(f"--ema decays must be in (0, 1), got {', '.join(bad)}")
+        bad = [f"{m}={c}" for m, c in self.model_crop_scale.items() if not 0.0 < c <= 1.0]
+        if bad:
+            raise ValueError(f"--model-crop-scale must be in (0, 1], got {', '.join(bad)}")
         if any(n < 1 for n in self.model_steps.values()):
             raise ValueError(f"--model-steps must be positive, got {self.model_steps}")
         bad = sorted({p for p in self.model_pairing.values() if p not in PAIRINGS})
@@ -195,6 +201,8 @@ class TrainConfig:
         enc = EncoderConfig(kind=self.encoder, resolution=self.resolution, pretrained_path=self.pretrained_path,
                             augment=self.augment, finetune=self.finetune, rotate=self.rotate, hflip=self.hflip,
                             shared_draw=self.draws_shared(model))  # fmt: skip
+        if model in self.model_crop_scale:
+            enc.crop_scale = self.model_crop_scale[model]
         enc.augment = enc.augment and not is_frozen(enc)  # a frozen trunk's features are per frame
         if enc.shared_draw and not enc.augment:
             raise ValueError("--shared-draw needs training augmentation (off with --no-augment and for a frozen "
@@ -210,7 +218,8 @@ class TrainConfig:
             ) from None
 
 
-FLAG_NAMES = {"kind": "encoder"}  # model-config fields whose train flag has another name
+# model-config fields whose train flag has another name
+FLAG_NAMES = {"kind": "encoder", "crop_scale": "model-crop-scale"}
 # field: (switch, value it sets)
 SWITCHES = {
     "augment": ("--no-augment", False),
@@ -246,7 +255,7 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
 # ``--shared-draw hold_r`` to a run whose ranking model is finished changes nothing for the ranking model.
 RESUMABLE = ("steps", "model_steps", "models", "resume", "force", "threads", "jobs", "device", "num_workers",
              "output", "shards", "pretrained_path", "precision", "pairing", "model_pairing", "shared_draw",
-             "ensemble")  # fmt: skip
+             "ensemble", "model_crop_scale")  # fmt: skip
 
 
 def train_record(cfg: TrainConfig) -> dict:
@@ -556,7 +565,8 @@ def run_train(cfg: TrainConfig) -> list[dict]:
     torch.set_num_threads(threads)
     listed = [] if isinstance(cfg.shared_draw, bool) else cfg.shared_draw
     for flag, per_model in (("--model-steps", cfg.model_steps), ("--model-pairing", cfg.model_pairing),
-                            ("--shared-draw", listed), ("--ema", cfg.ema)):  # fmt: skip
+                            ("--shared-draw", listed), ("--ema", cfg.ema),
+                            ("--model-crop-scale", cfg.model_crop_scale)):  # fmt: skip
         idle = [m for m in per_model if m not in cfg.models]
         if idle and rank == 0:
             log.warning(
