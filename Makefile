@@ -19,6 +19,12 @@ MODEL_STEPS ?= ranking=6000,hold_r=6000
 # as RUN/hold_r-ens, which orders frames from cameras never trained on better than any one seed (docs/BENCHMARKS.md,
 # "Seed ensembles"; about 13-15 min more training); ENSEMBLE= trains one model each.
 ENSEMBLE ?= hold_r=3
+# The ranking model trains without the augmentation's zoom (`train --model-crop-scale`; shift and colour jitter kept): a
+# per-frame zoom and its shift move a frame by more than the arm moves between most frame pairs of a clip, so the
+# Bradley-Terry labels are noise under it. The other models keep the zoom (HOLD-R without it: one seed, not yet the
+# three its ensemble needs; HOLD-C: worse) (docs/BENCHMARKS.md, "The ranking model without the zoom").
+# MODEL_CROP_SCALE= trains every model with the zoom.
+MODEL_CROP_SCALE ?= ranking=1
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
@@ -91,7 +97,7 @@ shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet $(D
 # --- reward models -------------------------------------------------------------------------------
 $(RUN)/done: $(DATA)/shards/manifest.parquet
 	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(if $(MODEL_STEPS),--model-steps $(MODEL_STEPS)) \
-		$(if $(ENSEMBLE),--ensemble $(ENSEMBLE)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
+		$(if $(ENSEMBLE),--ensemble $(ENSEMBLE)) $(if $(MODEL_CROP_SCALE),--model-crop-scale $(MODEL_CROP_SCALE)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done
