@@ -21,8 +21,8 @@ MODEL_STEPS ?= ranking=6000,hold_r=6000
 ENSEMBLE ?= hold_r=3
 # The ranking model trains without the augmentation's zoom (`train --model-crop-scale`; shift and colour jitter kept): a
 # per-frame zoom and its shift move a frame by more than the arm moves between most frame pairs of a clip, so the
-# Bradley-Terry labels are noise under it. The other models keep the zoom (HOLD-R without it: one seed, not yet the
-# three its ensemble needs; HOLD-C: worse) (docs/BENCHMARKS.md, "The ranking model without the zoom").
+# Bradley-Terry labels are noise under it. The other models keep the zoom (HOLD-R without it: corner2 up, gripperPOV
+# down on all three seeds; HOLD-C: worse) (docs/BENCHMARKS.md, "The ranking model without the zoom").
 # MODEL_CROP_SCALE= trains every model with the zoom.
 MODEL_CROP_SCALE ?= ranking=1
 TRAIN_FLAGS ?=
