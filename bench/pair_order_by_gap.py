@@ -20,21 +20,18 @@ import yaml
 
 from vidreward.datasets.sampler import ClipGroupSampler
 from vidreward.datasets.shards import FrameShards
-from vidreward.models import build_model
-from vidreward.models.base import ModelConfig
+from vidreward.models.frozen import load_checkpoint
 
 GAPS = (0.0, 0.15, 0.35, 0.75, 1.5, np.inf)  # seconds between the two frames
 
 
 def load(path: Path):
-    state = torch.load(path, map_location="cpu", weights_only=False)
+    model, state = load_checkpoint(path)
     name = state["model_name"]
     if name not in ("ranking", "hold_r"):
         raise SystemExit(
             f"pair_order_by_gap: {path} is a {name} model; only ranking and hold_r order frames by a utility"
         )
-    model = build_model(name, ModelConfig.from_dict(state["model_config"]))
-    model.load_state_dict(state["model"])
     meta = yaml.safe_load((path.parent / "config.yaml").read_text())
     return name, model, set(meta.get("selection_clips", []))
 
@@ -73,14 +70,14 @@ def main() -> None:
     p.add_argument("--cross-view-prob", type=float, default=0.5, help="as in training")
     a = p.parse_args()
     torch.set_num_threads(1)
-    torch.manual_seed(a.seed)  # the augmentation draws
+    loaded = [(path, *load(path)) for path in a.checkpoints]  # every file checked before any row is printed
     clips = FrameShards(a.shards).clips.clip_id.tolist()
     bins = [f"{lo:g}–{hi:g} s" if np.isfinite(hi) else f"≥ {lo:g} s" for lo, hi in zip(GAPS[:-1], GAPS[1:])]
     print("| model | frames |", " | ".join(bins), "|")
     print("|---|---|" + "---|" * len(bins))
     counts = None
-    for path in a.checkpoints:
-        name, model, selection = load(path)
+    for path, name, model, selection in loaded:
+        torch.manual_seed(a.seed)  # the augmentation draws: each row the same whatever else is listed
         ids = [c for c in clips if c not in selection]
         sampler = ClipGroupSampler(a.shards, ids, 16, 8, seed=a.seed, size=model.cfg.encoder.resolution,
                                    cross_view_prob=a.cross_view_prob)  # fmt: skip
