@@ -179,6 +179,29 @@ def test_shared_draw_and_spatial_pairing_refuse_or_flag_flags_they_cannot_use(tm
     assert "cross-view-prob" not in caplog.text
 
 
+def test_augmentation_flags_without_augmentation_are_flagged(tmp_path, caplog):
+    """--rotate, --hflip and --model-crop-scale shape the training augmentation: with --no-augment or a frozen
+    pretrained trunk they would do nothing, so the run says so; with augmentation (or a fine-tuned trunk) it does not."""
+    base = dict(shards=tmp_path / "shards", output=tmp_path / "out", **TINY)
+    with caplog.at_level("WARNING"):
+        TrainConfig(augment=False, rotate=10.0, model_crop_scale={"ranking": 1.0}, **base)
+    assert "--rotate, --model-crop-scale: no effect, the run trains without image augmentation (--no-augment)" in (
+        caplog.text
+    )
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        TrainConfig(encoder="efficientnet_lite0", hflip=0.5, **base)
+    assert "--hflip: no effect, the run trains without image augmentation (frozen efficientnet_lite0 trunk" in (
+        caplog.text
+    )
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        TrainConfig(rotate=10.0, hflip=0.5, model_crop_scale={"ranking": 1.0}, **base)
+        TrainConfig(encoder="efficientnet_lite0", finetune=True, hflip=0.5, **base)
+        TrainConfig(augment=False, **base)
+    assert "no effect" not in caplog.text
+
+
 def test_model_crop_scale_sets_one_models_zoom_and_is_checked(shards, tmp_path, capsys, monkeypatch):
     """--model-crop-scale ranking=1: the ranking model trains as a run whose encoder crops at scale 1 (the same losses),
     HOLD-R keeps the default 0.8, the saved configs say so, a resume with another scale is refused naming the flag,

@@ -176,6 +176,17 @@ class TrainConfig:
                 "another camera (use --cross-view-prob 0)",
                 self.cross_view_prob,
             )
+        shaping = [flag for flag, on in (("--rotate", self.rotate > 0), ("--hflip", self.hflip > 0),
+                                         ("--model-crop-scale", bool(self.model_crop_scale))) if on]  # fmt: skip
+        frozen = is_frozen(
+            EncoderConfig(kind=self.encoder, pretrained_path=self.pretrained_path, finetune=self.finetune)
+        )
+        if shaping and (not self.augment or frozen):
+            log.warning(
+                "%s: no effect, the run trains without image augmentation (%s)",
+                ", ".join(shaping),
+                "--no-augment" if not self.augment else f"frozen {self.encoder} trunk; --finetune augments",
+            )
         if self.precision not in PRECISIONS:
             raise ValueError(f"--precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.precision == "auto":
