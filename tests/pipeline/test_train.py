@@ -374,6 +374,22 @@ def test_refuses_to_overwrite_and_resume_matches_uninterrupted(shards, tmp_path)
     assert len(rows(tmp_path / "part" / "hold_r" / "metrics.csv")) == 2
 
 
+def test_resume_reads_a_setting_saved_before_it_existed_as_its_default(shards, tmp_path):
+    """A config.yaml written before a train setting existed (here --ema) resumes under the setting's default and is
+    refused, naming it, when the resume turns the setting on: the saved model never trained with it."""
+    root, _ = shards
+    base = dict(shards=root, models=["hold_r"], val_every=5, **TINY)
+    run_train(TrainConfig(output=tmp_path / "old", steps=5, **base))
+    path = tmp_path / "old" / "hold_r" / "config.yaml"
+    saved = yaml.safe_load(path.read_text())
+    del saved["train"]["ema"]  # as a run from before --ema wrote it
+    path.write_text(yaml.safe_dump(saved))
+    with pytest.raises(ValueError, match=r"other settings than the model in .*hold_r: ema \{\} -> \{'hold_r': 0.9\}$"):
+        run_train(TrainConfig(output=tmp_path / "old", steps=10, resume=True, ema={"hold_r": 0.9}, **base))
+    run_train(TrainConfig(output=tmp_path / "old", steps=10, resume=True, **base))  # the default: resumes
+    assert len(rows(tmp_path / "old" / "hold_r" / "metrics.csv")) == 2
+
+
 def test_ema_serves_the_weight_average_chosen_on_its_own_score_and_resumes_exactly(shards, tmp_path, caplog):
     root, clips = shards
     base = dict(shards=root, models=["hold_r"], val_every=5, ema={"hold_r": 0.8}, **TINY)

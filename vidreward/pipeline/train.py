@@ -22,7 +22,7 @@ import re
 import subprocess
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -283,7 +283,12 @@ def check_resumable_settings(out: Path, cfg: TrainConfig, fingerprint: str) -> N
         return
     saved = yaml.safe_load(path.read_text()) or {}
     was, now = saved.get("train", {}), train_record(cfg)
-    changed = [f"{k} {was[k]!r} -> {now[k]!r}" for k in was if k in now and k not in RESUMABLE and was[k] != now[k]]
+    # A setting saved before it existed reads as its default (the recipe then had it off), so that e.g. --ema added
+    # on resuming an older run is refused like a changed one.
+    defaults = {f.name: f.default if f.default is not MISSING else f.default_factory() for f in fields(TrainConfig)
+                if f.default is not MISSING or f.default_factory is not MISSING}  # fmt: skip
+    old = {k: was[k] if k in was else defaults[k] for k in now if k in was or k in defaults}
+    changed = [f"{k} {old[k]!r} -> {now[k]!r}" for k in old if k not in RESUMABLE and old[k] != now[k]]
     if saved.get("manifest_fingerprint") not in (None, fingerprint):
         changed.append(f"manifest fingerprint {saved['manifest_fingerprint']} -> {fingerprint} (other shards)")
     if changed:
