@@ -62,3 +62,44 @@ def test_multi_view_groups_share_time_and_differ_in_view(tmp_path):
     assert not single["cross_view"].any()
     with pytest.raises(ValueError, match="cross-view probability"):
         ClipGroupSampler(shards, list(clips), groups=8, frames_per_group=6, cross_view_prob=1.5)
+
+
+def test_future_goals_cut_the_clip_at_its_goal(tmp_path):
+    """HOLD Eq. 2's future goals: with probability 1 every group's clip is cut at a frame drawn proportional to its
+    index, that frame is the goal (its time the goal time), every frame comes from before it, and a cross-view
+    group's sibling view is cut at the same frame. With probability 0 the batches are those of the default sampler."""
+    clips, cols = {}, {"source_video": {}, "camera": {}}
+    for e in range(4):
+        for v, shade in (("a", 0), ("b", 128)):  # view b: pixel value = 128 + 10 * frame index, view a: 10 * index
+            cid = f"e{e}{v}"
+            clips[cid] = np.stack([np.full((8, 8, 3), shade + t * 10 + e, np.uint8) for t in range(12)])
+            cols["source_video"][cid], cols["camera"][cid] = f"e{e}", v
+    shards = write_frame_shards(tmp_path, clips, {c: "t" for c in clips}, columns=cols)
+    ids = list(clips)
+    ends = []
+    for cross in (0.0, 1.0):
+        sampler = ClipGroupSampler(
+            shards, ids, groups=8, frames_per_group=6, cross_view_prob=cross, future_goal_prob=1.0
+        )
+        for step in range(40):
+            batch = sampler.batch(step)
+            index = batch["frames"].numpy()[..., 0, 0, 0].astype(int) % 128 // 10
+            goal = batch["goal"].numpy()[:, 0, 0, 0].astype(int) % 128 // 10
+            end = batch["goal_end"].numpy()
+            assert ((end >= 2) & (end <= 12)).all()
+            np.testing.assert_array_equal(goal, end - 1)
+            assert (index <= goal[:, None]).all()
+            np.testing.assert_allclose(batch["goal_time"].numpy(), (end - 1) / sampler.fps[0])
+            assert (batch["start"].numpy()[:, 0, 0, 0] % 128 // 10 == 0).all()  # s_0 stays the clip's first frame
+            ends += list(end)
+    # P(cut after frame e) = e / 66 for e = 1..11: mean end 1 + 506 / 66 = 8.67, and every cut point occurs
+    assert 8.2 < np.mean(ends) < 9.1 and set(ends) == set(range(2, 13))
+    plain = ClipGroupSampler(shards, ids, groups=8, frames_per_group=6, cross_view_prob=0.5)
+    off = ClipGroupSampler(shards, ids, groups=8, frames_per_group=6, cross_view_prob=0.5, future_goal_prob=0.0)
+    for step in range(3):
+        a, b = plain.batch(step), off.batch(step)
+        for k in a:
+            np.testing.assert_array_equal(a[k].numpy(), b[k].numpy())
+        assert (a["goal_end"] == 12).all()
+    with pytest.raises(ValueError, match="future-goal probability"):
+        ClipGroupSampler(shards, ids, groups=8, frames_per_group=6, future_goal_prob=-0.1)

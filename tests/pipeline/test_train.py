@@ -242,6 +242,40 @@ def test_model_crop_scale_sets_one_models_zoom_and_is_checked(shards, tmp_path, 
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
+def test_future_goals_train_the_named_model_only_and_are_checked(shards, tmp_path, capsys, caplog):
+    """--future-goals ranking=1: the ranking model trains on cut clips (its losses differ from a plain run's), HOLD-R
+    in the same run trains exactly as without the flag, the saved config records it, a resume with another value is
+    refused, and bad values or names stop before any folder is made."""
+    from vidreward.pipeline.cli import main
+
+    root, _ = shards
+    base = dict(shards=root, steps=4, val_every=2, **TINY)
+    run_train(TrainConfig(output=tmp_path / "fg", models=["ranking", "hold_r"], future_goals={"ranking": 1.0}, **base))
+    run_train(TrainConfig(output=tmp_path / "plain", models=["ranking", "hold_r"], **base))
+    losses = lambda run, m: [float(r["train/loss"]) for r in rows(tmp_path / run / m / "metrics.csv")]
+    assert losses("fg", "hold_r") == losses("plain", "hold_r")
+    assert losses("fg", "ranking") != pytest.approx(losses("plain", "ranking"), rel=1e-4)
+    saved = yaml.safe_load((tmp_path / "fg" / "ranking" / "config.yaml").read_text())["train"]
+    assert saved["future_goals"] == {"ranking": 1.0}
+    with pytest.raises(
+        ValueError, match=r"other settings than the model in .*ranking: future_goals \{'ranking': 1.0\} -> \{\}"
+    ):
+        run_train(TrainConfig(output=tmp_path / "fg", models=["ranking"], resume=True, **{**base, "steps": 6}))
+    with caplog.at_level("WARNING"):  # asked for a model the run does not train: named, not silently dropped
+        run_train(TrainConfig(output=tmp_path / "idle", models=["hold_r"], future_goals={"ranking": 0.5},
+                              **{**base, "steps": 2}))  # fmt: skip
+    assert "--future-goals ranking: not trained in this run (--models hold_r); ignored" in caplog.text
+    for bad in ({"ranking": -0.1}, {"ranking": 1.5}, {"ranking": float("nan")}):
+        with pytest.raises(ValueError, match=r"^--future-goals probabilities must be in \[0, 1\]"):
+            TrainConfig(output=tmp_path / "x", **{**base, "future_goals": bad})
+    with pytest.raises(ValueError, match="--future-goals names rank;"):
+        TrainConfig(output=tmp_path / "x", future_goals={"rank": 0.5}, **base)
+    with pytest.raises(SystemExit):
+        main(["train", "--shards", str(root), "--output", str(tmp_path / "y"), "--future-goals", "ranking=often"])
+    assert "expected MODEL=P, got 'ranking=often'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
 def test_model_pairing_gives_one_model_its_own_pairing(shards, tmp_path, capsys):
     """--model-pairing hold_r=early_concat: HOLD-R trains early-fused, the others with --pairing, each as a run of
     that pairing alone would train it, and the saved configs (what eval and RL load) say so."""

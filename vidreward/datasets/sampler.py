@@ -56,12 +56,19 @@ class ClipGroupSampler(IterableDataset):
     seen from another view (cross-view goals for ranking, HOLD-R and the discriminator's positives), and its
     positives become that view's frames at the anchors' own time indices (multi-view TCN, Sermanet et al.:
     same moment, other camera). ``cross_view`` in the batch says which groups were built so.
+
+    Future goals (``future_goal_prob``, HOLD Eq. 2's augmentation: "any future time step in the video to be considered
+    the goal rather than only the last"): a group's clip, and the sibling view it reads, end at a frame ``e`` drawn
+    with probability proportional to ``e`` (as Eq. 2 counts the (frame, goal) pairs each goal ends), which becomes
+    the goal; its frames come from before it. A goal that is always the clip's last frame can be ignored by a model
+    that learns each trained task's progress from the scene alone; a goal anywhere in the clip cannot.
+    ``goal_end`` in the batch says where each group's clip was cut (its frame count, the full length if not).
     """
 
     def __init__(self, shards_root, clip_ids: list[str], groups: int = 16, frames_per_group: int = 8,
                  seed: int = 0, start_step: int = 0, rank: int = 0, hard_fraction: float = 0.5,
                  pos_window_s: float = 0.2, max_cached_clips: int = 100_000, size: int | None = None,
-                 cross_view_prob: float = 0.0):  # fmt: skip
+                 cross_view_prob: float = 0.0, future_goal_prob: float = 0.0):  # fmt: skip
         if groups < 2 or groups % 2:
             raise ValueError(f"groups per batch must be even and >= 2, got {groups}")
         if frames_per_group < 2 or frames_per_group % 2:
@@ -75,6 +82,9 @@ class ClipGroupSampler(IterableDataset):
         if not 0.0 <= cross_view_prob <= 1.0:
             raise ValueError(f"cross-view probability must be in [0, 1], got {cross_view_prob}")
         self.cross_view_prob = cross_view_prob
+        if not 0.0 <= future_goal_prob <= 1.0:
+            raise ValueError(f"future-goal probability must be in [0, 1], got {future_goal_prob}")
+        self.future_goal_prob = future_goal_prob
         shards = FrameShards(shards_root)
         rows = shards.clips.set_index("clip_id").loc[self.clip_ids]
         self.labels = clip_classes(rows)
@@ -119,9 +129,14 @@ class ClipGroupSampler(IterableDataset):
         rng = np.random.default_rng([self.seed, step, self.rank])
         idx, same = self.choose_clips(rng)
         h = self.k // 2
-        frames, times, goals, goal_times, starts, cross = [], [], [], [], [], []
+        frames, times, goals, goal_times, starts, cross, ends = [], [], [], [], [], [], []
         for i in idx:
             clip = self.cache()(self.clip_ids[i])
+            starts.append(clip[0])
+            # drawn only when asked for, so that runs without future goals keep their random stream
+            end = self.future_end(len(clip), rng) if self.future_goal_prob > 0 else len(clip)
+            clip = clip[:end]
+            ends.append(end)
             n, fps = len(clip), self.fps[i]
             w = max(1, int(round(self.pos_window_s * fps)))
             anchors = rng.integers(0, n, size=h)
@@ -130,7 +145,7 @@ class ClipGroupSampler(IterableDataset):
             pos = np.where((pos < 0) | (pos >= n), anchors - offsets, pos).clip(0, n - 1)
             sibs = self.siblings[i]
             if len(sibs) and rng.random() < self.cross_view_prob:
-                other = self.cache()(self.clip_ids[int(sibs[rng.integers(len(sibs))])])
+                other = self.cache()(self.clip_ids[int(sibs[rng.integers(len(sibs))])])[:end]
                 same_t = anchors.clip(0, len(other) - 1)  # the same moments, seen from the other view
                 frames.append(np.concatenate([clip[anchors], other[same_t]]))
                 times.append(np.concatenate([anchors, same_t]) / fps)
@@ -144,7 +159,6 @@ class ClipGroupSampler(IterableDataset):
                 cross.append(False)
             goals.append(goal)
             goal_times.append(goal_t)
-            starts.append(clip[0])
         return {
             "frames": torch.from_numpy(np.stack(frames)),
             "times": torch.from_numpy(np.stack(times).astype(np.float32)),
@@ -153,8 +167,17 @@ class ClipGroupSampler(IterableDataset):
             "start": torch.from_numpy(np.stack(starts)),
             "same_label": torch.from_numpy(same),
             "cross_view": torch.tensor(cross),
+            "goal_end": torch.tensor(ends),
             "step": torch.tensor(step),
         }
+
+    def future_end(self, n: int, rng: np.random.Generator) -> int:
+        """How many frames of an ``n``-frame clip a group keeps: ``n``, or with ``future_goal_prob`` a cut after frame
+        ``e`` in 1..n-1 drawn with probability proportional to ``e``."""
+        if n < 3 or rng.random() >= self.future_goal_prob:
+            return n
+        e = np.arange(1, n)
+        return int(rng.choice(e, p=e / e.sum())) + 1
 
     def __iter__(self):
         info = get_worker_info()

@@ -6,7 +6,9 @@ each group drawn from one clip:
 - ``frames``: (G, K, H, W, 3) uint8; the first K/2 are anchors, the last K/2 their positives (each within
   the HOLD-C positive window of its anchor)
 - ``times``: (G, K) float seconds from the clip start
-- ``goal``: (G, H, W, 3) uint8, the clip's last frame; ``goal_time``: (G,) its time in seconds
+- ``goal``: (G, H, W, 3) uint8, the clip's last frame; ``goal_time``: (G,) its time in seconds. With future goals
+  (the sampler's ``future_goal_prob``) a group's clip is cut first: ``goal_end``: (G,) the frames it kept, and the
+  goal is the last of them
 - ``start``: (G, H, W, 3) uint8, the clip's first frame (Rank2Reward's anchor ``s_0``)
 - ``same_label``: (G,) bool, whether group ``g ^ 1`` (its partner) comes from a clip with the same label
 

@@ -100,6 +100,8 @@ class TrainConfig:
     model_pairing: dict[str, str] = field(default_factory=dict)  # per-model pairing, e.g. {"hold_r": "early_concat"}
     model_crop_scale: dict[str, float] = field(default_factory=dict)  # per-model random resized crop's smallest
     # side fraction (the encoder's default 0.8 elsewhere), e.g. {"ranking": 1.0}: shift and colour jitter only
+    future_goals: dict[str, float] = field(default_factory=dict)  # per-model probability that a group's goal is a
+    # frame inside its clip, not the last (HOLD Eq. 2's future goals; the sampler's future_goal_prob), e.g. {"ranking": 0.5}
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight of the discriminator term
     holdout_labels: list[str] = field(default_factory=list)  # labels/tasks excluded from training
     val_fraction: float = 0.15  # carved from train (by clip) when the manifest has no validation split
@@ -137,6 +139,12 @@ class TrainConfig:
         bad = [f"{m}={d}" for m, d in self.ema.items() if not 0.0 < d < 1.0]
         if bad:
             raise ValueError(f"--ema decays must be in (0, 1), got {', '.join(bad)}")
+        odd = [m for m in self.future_goals if m not in known]
+        if odd:
+            raise ValueError(f"--future-goals names {', '.join(odd)}; choose from {', '.join(known)}")
+        bad = [f"{m}={p}" for m, p in self.future_goals.items() if not 0.0 <= p <= 1.0]
+        if bad:
+            raise ValueError(f"--future-goals probabilities must be in [0, 1], got {', '.join(bad)}")
         bad = [f"{m}={c}" for m, c in self.model_crop_scale.items() if not 0.0 < c <= 1.0]
         if bad:
             raise ValueError(f"--model-crop-scale must be in (0, 1], got {', '.join(bad)}")
@@ -448,7 +456,8 @@ def train_model(
         )
     sampler = ClipGroupSampler(cfg.shards, train_ids, cfg.groups, cfg.frames_per_group, seed=cfg.seed,
                                start_step=start, rank=rank, pos_window_s=mcfg.pos_window_s,
-                               size=cfg.resolution, cross_view_prob=cfg.cross_view_prob)  # fmt: skip
+                               size=cfg.resolution, cross_view_prob=cfg.cross_view_prob,
+                               future_goal_prob=cfg.future_goals.get(name, 0.0))  # fmt: skip
     loader = DataLoader(sampler, batch_size=None, num_workers=cfg.num_workers,
                         persistent_workers=False, prefetch_factor=4 if cfg.num_workers else None)  # fmt: skip
     validator = Validator(shards, val_ids, cfg.val_clips, cfg.seed, cfg.resolution) if rank == 0 and val_ids else None
@@ -582,7 +591,7 @@ def run_train(cfg: TrainConfig) -> list[dict]:
     listed = [] if isinstance(cfg.shared_draw, bool) else cfg.shared_draw
     for flag, per_model in (("--model-steps", cfg.model_steps), ("--model-pairing", cfg.model_pairing),
                             ("--shared-draw", listed), ("--ema", cfg.ema),
-                            ("--model-crop-scale", cfg.model_crop_scale)):  # fmt: skip
+                            ("--model-crop-scale", cfg.model_crop_scale), ("--future-goals", cfg.future_goals)):  # fmt: skip
         idle = [m for m in per_model if m not in cfg.models]
         if idle and rank == 0:
             log.warning(

@@ -40,6 +40,7 @@ def _is_float(text: str) -> bool:
 
 _ema = _per_model("DECAY", _is_float, float)
 _model_crop_scale = _per_model("SCALE", _is_float, float)
+_future_goals = _per_model("P", _is_float, float)
 
 
 @subcommand("train", "train reward models (ranking, discriminator, hold_r, hold_c) from frame shards")
@@ -101,6 +102,9 @@ def _train(p):
     p.add_argument("--model-crop-scale", type=_model_crop_scale, default={}, metavar="MODEL=SCALE,...",
                    help="per-model smallest side fraction of the training augmentation's random resized crop (default "
                         "0.8 for every model; 1 keeps the shift and colour jitter and drops the zoom), e.g. ranking=1")  # fmt: skip
+    p.add_argument("--future-goals", type=_future_goals, default={}, metavar="MODEL=P,...",
+                   help="per-model probability that a training group's goal is a frame inside its clip rather than the "
+                        "last (HOLD Eq. 2's future goals; the clip is cut there), e.g. ranking=0.5; default none")  # fmt: skip
     p.add_argument("--alpha", type=float, default=d["alpha"].default, help="Rank2Reward Eq. 5 weight")
     p.add_argument("--holdout-labels", type=_csv, default=[], help="labels/tasks excluded from training")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads per process (default: cores / jobs)")
@@ -131,7 +135,8 @@ def _train(p):
             finetune=a.finetune,
             augment=not a.no_augment, rotate=a.rotate, hflip=a.hflip, shared_draw=a.shared_draw,
             cross_view_prob=a.cross_view_prob, pairing=a.pairing,
-            model_pairing=a.model_pairing, model_crop_scale=a.model_crop_scale, alpha=a.alpha,
+            model_pairing=a.model_pairing, model_crop_scale=a.model_crop_scale, future_goals=a.future_goals,
+            alpha=a.alpha,
             holdout_labels=a.holdout_labels, resume=a.resume,
             force=a.force, threads=a.threads, jobs=a.jobs, precision=a.precision,
         )  # fmt: skip
