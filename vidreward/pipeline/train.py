@@ -122,7 +122,8 @@ class TrainConfig:
         if self.steps < 1:
             raise ValueError(f"--steps must be positive, got {self.steps}")
         for flag, per_model in (("--model-steps", self.model_steps), ("--model-pairing", self.model_pairing),
-                                ("--model-crop-scale", self.model_crop_scale)):  # fmt: skip
+                                ("--model-crop-scale", self.model_crop_scale), ("--ema", self.ema),
+                                ("--future-goals", self.future_goals)):  # fmt: skip
             odd = [m for m in per_model if m not in known]
             if odd:
                 raise ValueError(f"{flag} names {', '.join(odd)}; choose from {', '.join(known)}")
@@ -133,15 +134,9 @@ class TrainConfig:
             )
         if any(k < 2 for k in self.ensemble.values()):
             raise ValueError(f"--ensemble needs at least 2 members per model, got {self.ensemble}")
-        odd = [m for m in self.ema if m not in known]
-        if odd:
-            raise ValueError(f"--ema names {', '.join(odd)}; choose from {', '.join(known)}")
         bad = [f"{m}={d}" for m, d in self.ema.items() if not 0.0 < d < 1.0]
         if bad:
             raise ValueError(f"--ema decays must be in (0, 1), got {', '.join(bad)}")
-        odd = [m for m in self.future_goals if m not in known]
-        if odd:
-            raise ValueError(f"--future-goals names {', '.join(odd)}; choose from {', '.join(known)}")
         bad = [f"{m}={p}" for m, p in self.future_goals.items() if not 0.0 <= p <= 1.0]
         if bad:
             raise ValueError(f"--future-goals probabilities must be in [0, 1], got {', '.join(bad)}")
