@@ -25,6 +25,11 @@ ENSEMBLE ?= hold_r=3
 # down on all three seeds; HOLD-C: worse) (docs/BENCHMARKS.md, "The ranking model without the zoom").
 # MODEL_CROP_SCALE= trains every model with the zoom.
 MODEL_CROP_SCALE ?= ranking=1
+# HOLD-R trains on future goals half the time (`train --future-goals`, HOLD Eq. 2): a group's clip is cut after a frame
+# drawn in proportion to its index and that frame is the goal, so the distance learns goals that are not a clip's last
+# frame. Three seeds: corner2 up on every seed (mean 0.83, was 0.62; pixel 0.72), the test split 0.03 down
+# (docs/BENCHMARKS.md, "Future goals"). The ranking model's two seeds moved both ways: not given. FUTURE_GOALS= for none.
+FUTURE_GOALS ?= hold_r=0.5
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
@@ -97,7 +102,8 @@ shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet $(D
 # --- reward models -------------------------------------------------------------------------------
 $(RUN)/done: $(DATA)/shards/manifest.parquet
 	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(if $(MODEL_STEPS),--model-steps $(MODEL_STEPS)) \
-		$(if $(ENSEMBLE),--ensemble $(ENSEMBLE)) $(if $(MODEL_CROP_SCALE),--model-crop-scale $(MODEL_CROP_SCALE)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
+		$(if $(ENSEMBLE),--ensemble $(ENSEMBLE)) $(if $(MODEL_CROP_SCALE),--model-crop-scale $(MODEL_CROP_SCALE)) \
+		$(if $(FUTURE_GOALS),--future-goals $(FUTURE_GOALS)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done

@@ -245,7 +245,8 @@ def test_model_crop_scale_sets_one_models_zoom_and_is_checked(shards, tmp_path, 
 def test_future_goals_train_the_named_model_only_and_are_checked(shards, tmp_path, capsys, caplog):
     """--future-goals ranking=1: the ranking model trains on cut clips (its losses differ from a plain run's), HOLD-R
     in the same run trains exactly as without the flag, the saved config records it, a resume with another value is
-    refused, and bad values or names stop before any folder is made."""
+    refused for that model only (a finished model the flag does not name resumes), and bad values or names stop
+    before any folder is made."""
     from vidreward.pipeline.cli import main
 
     root, _ = shards
@@ -258,9 +259,17 @@ def test_future_goals_train_the_named_model_only_and_are_checked(shards, tmp_pat
     saved = yaml.safe_load((tmp_path / "fg" / "ranking" / "config.yaml").read_text())["train"]
     assert saved["future_goals"] == {"ranking": 1.0}
     with pytest.raises(
-        ValueError, match=r"other settings than the model in .*ranking: future_goals \{'ranking': 1.0\} -> \{\}"
+        ValueError, match=r"other settings than the model in .*ranking: --future-goals for ranking 1.0 -> None$"
     ):
         run_train(TrainConfig(output=tmp_path / "fg", models=["ranking"], resume=True, **{**base, "steps": 6}))
+    # the plain run's HOLD-R is finished and never had the flag: adding it for the ranking model leaves HOLD-R as it was
+    last = (tmp_path / "plain" / "hold_r" / "last.pt").read_bytes()
+    run_train(TrainConfig(output=tmp_path / "plain", models=["hold_r"], resume=True, future_goals={"ranking": 0.5},
+                          **base))  # fmt: skip
+    assert (tmp_path / "plain" / "hold_r" / "last.pt").read_bytes() == last
+    with pytest.raises(ValueError, match=r"in .*hold_r: --future-goals for hold_r None -> 0.5$"):
+        run_train(TrainConfig(output=tmp_path / "plain", models=["hold_r"], resume=True, future_goals={"hold_r": 0.5},
+                              **{**base, "steps": 6}))  # fmt: skip
     with caplog.at_level("WARNING"):  # asked for a model the run does not train: named, not silently dropped
         run_train(TrainConfig(output=tmp_path / "idle", models=["hold_r"], future_goals={"ranking": 0.5},
                               **{**base, "steps": 2}))  # fmt: skip
@@ -418,7 +427,7 @@ def test_resume_reads_a_setting_saved_before_it_existed_as_its_default(shards, t
     saved = yaml.safe_load(path.read_text())
     del saved["train"]["ema"]  # as a run from before --ema wrote it
     path.write_text(yaml.safe_dump(saved))
-    with pytest.raises(ValueError, match=r"other settings than the model in .*hold_r: ema \{\} -> \{'hold_r': 0.9\}$"):
+    with pytest.raises(ValueError, match=r"other settings than the model in .*hold_r: --ema for hold_r None -> 0.9$"):
         run_train(TrainConfig(output=tmp_path / "old", steps=10, resume=True, ema={"hold_r": 0.9}, **base))
     run_train(TrainConfig(output=tmp_path / "old", steps=10, resume=True, **base))  # the default: resumes
     assert len(rows(tmp_path / "old" / "hold_r" / "metrics.csv")) == 2

@@ -270,6 +270,9 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
 RESUMABLE = ("steps", "model_steps", "models", "resume", "force", "threads", "jobs", "device", "num_workers",
              "output", "shards", "pretrained_path", "precision", "pairing", "model_pairing", "shared_draw",
              "ensemble", "model_crop_scale")  # fmt: skip
+# Per-model train settings ({model: value}): a resume compares only the resumed model's entry, so that e.g.
+# ``--future-goals hold_r=0.5`` added to a run whose ranking model is finished leaves the ranking model resumable.
+PER_MODEL = {"future_goals": "--future-goals", "ema": "--ema"}
 
 
 def train_record(cfg: TrainConfig) -> dict:
@@ -277,7 +280,7 @@ def train_record(cfg: TrainConfig) -> dict:
     return {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}
 
 
-def check_resumable_settings(out: Path, cfg: TrainConfig, fingerprint: str) -> None:
+def check_resumable_settings(out: Path, cfg: TrainConfig, fingerprint: str, model: str) -> None:
     """Refuse, in one line, to resume a model whose saved ``config.yaml`` was trained with other train settings
     (learning rate, seed, batch shape, held-out labels, ...) or on another manifest than ``cfg`` gives: the
     checkpoint would go on under a silently changed recipe, and ``config.yaml`` would then describe neither."""
@@ -291,7 +294,11 @@ def check_resumable_settings(out: Path, cfg: TrainConfig, fingerprint: str) -> N
     defaults = {f.name: f.default if f.default is not MISSING else f.default_factory() for f in fields(TrainConfig)
                 if f.default is not MISSING or f.default_factory is not MISSING}  # fmt: skip
     old = {k: was[k] if k in was else defaults[k] for k in now if k in was or k in defaults}
-    changed = [f"{k} {old[k]!r} -> {now[k]!r}" for k in old if k not in RESUMABLE and old[k] != now[k]]
+    changed = [f"{k} {old[k]!r} -> {now[k]!r}" for k in old if k not in (*RESUMABLE, *PER_MODEL) and old[k] != now[k]]
+    for k, flag in PER_MODEL.items():
+        mine = (old.get(k) or {}).get(model), (now.get(k) or {}).get(model)
+        if mine[0] != mine[1]:
+            changed.append(f"{flag} for {model} {mine[0]!r} -> {mine[1]!r}")
     if saved.get("manifest_fingerprint") not in (None, fingerprint):
         changed.append(f"manifest fingerprint {saved['manifest_fingerprint']} -> {fingerprint} (other shards)")
     if changed:
@@ -423,7 +430,7 @@ def train_model(
     ema = WeightEMA(model.parameters(), cfg.ema[name]) if name in cfg.ema else None
     if resumed is not None:
         check_resumable(last_path, resumed.get("model_config", {}), mcfg)
-        check_resumable_settings(out, cfg, shards.fingerprint())
+        check_resumable_settings(out, cfg, shards.fingerprint(), name)
         model.load_state_dict(resumed["model"])
         opt.load_state_dict(resumed["optimizer"])
         start, best, best_raw = resumed["step"], resumed["best"], resumed.get("best_raw", -math.inf)
