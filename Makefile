@@ -27,8 +27,9 @@ ENSEMBLE ?= hold_r=3
 MODEL_CROP_SCALE ?= ranking=1
 # HOLD-R trains on future goals half the time (`train --future-goals`, HOLD Eq. 2): a group's clip is cut after a frame
 # drawn in proportion to its index and that frame is the goal, so the distance learns goals that are not a clip's last
-# frame. Three seeds: corner2 up on every seed (mean 0.83, was 0.62; pixel 0.72), the test split 0.03 down
-# (docs/BENCHMARKS.md, "Future goals"). The ranking model's two seeds moved both ways: not given. FUTURE_GOALS= for none.
+# frame. Two draws of three seeds: corner2 up on all six (make train's mean 0.85, was 0.62; pixel 0.72), the test split
+# 0.03 down (docs/BENCHMARKS.md, "Future goals"). The ranking model's two seeds moved both ways: not given.
+# FUTURE_GOALS= for none.
 FUTURE_GOALS ?= hold_r=0.5
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
