@@ -31,6 +31,12 @@ MODEL_CROP_SCALE ?= ranking=1
 # 0.03 down (docs/BENCHMARKS.md, "Future goals"). The ranking model's two seeds moved both ways: not given.
 # FUTURE_GOALS= for none.
 FUTURE_GOALS ?= hold_r=0.5
+# The discriminator sees the frame and its goal as one 6-channel image (`train --model-pairing`, early fusion), so it
+# compares them pixel by pixel: two seeds tell the goal's episode from another episode of the same task better than
+# concat's two on every held-out set (new episodes 0.82 / 0.65 against 0.59 / 0.55, pixel 0.64), and Rank2Reward's
+# Eq. 5 over it orders gripperPOV at 0.81 / 0.81 (0.74 / 0.73) (docs/BENCHMARKS.md, "The discriminator with early
+# fusion"); about 2.5 min more training. The other models keep concat (early fusion loses goals from other cameras).
+MODEL_PAIRING ?= discriminator=early
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
@@ -104,7 +110,8 @@ shards: $(DATA)/shards/manifest.parquet $(DATA)/shards-eval/manifest.parquet $(D
 $(RUN)/done: $(DATA)/shards/manifest.parquet
 	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(if $(MODEL_STEPS),--model-steps $(MODEL_STEPS)) \
 		$(if $(ENSEMBLE),--ensemble $(ENSEMBLE)) $(if $(MODEL_CROP_SCALE),--model-crop-scale $(MODEL_CROP_SCALE)) \
-		$(if $(FUTURE_GOALS),--future-goals $(FUTURE_GOALS)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
+		$(if $(FUTURE_GOALS),--future-goals $(FUTURE_GOALS)) \
+		$(if $(MODEL_PAIRING),--model-pairing $(MODEL_PAIRING)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done
