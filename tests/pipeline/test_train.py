@@ -115,6 +115,16 @@ def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
         m.reward_matrix(frames, goals)
         m.model.encode = None  # a second encoder pass would fail: the ensemble's call reuses the members' scores
     np.testing.assert_allclose(shared.reward_matrix(frames, goals), expected, rtol=1e-5, atol=1e-6)
+    # Rank2Reward's Eq. 5 over an ensemble part (here the ensemble stands in for the discriminator): the eval stage
+    # finds every trained model behind it, and the reward is the part's mean weighted by alpha
+    (run / "r2r-ens").mkdir()
+    (run / "r2r-ens" / "spec.yaml").write_text(
+        "kind: rank2reward\nranking: ../ranking\ndiscriminator: ../hold_r-ens\nalpha: 0.5\n"
+    )
+    combined = load_reward(run / "r2r-ens")
+    assert len(torch_models(combined)) == 4
+    expected = load_reward(run / "ranking").reward(frames, goal) + 0.5 * each.mean(0)
+    np.testing.assert_allclose(combined.reward(frames, goal), expected, rtol=1e-5, atol=1e-5)
     # a rerun with --resume finds every member trained
     again = run_train(cfg)
     assert [r["step"] for r in again] == [4, 4, 4, 4]

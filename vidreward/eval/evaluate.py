@@ -183,8 +183,8 @@ def torch_models(reward) -> list:
     ensemble; none for a baseline)."""
     if hasattr(reward, "members"):
         return [m for member in reward.members for m in torch_models(member)]
-    if hasattr(reward, "ranking"):
-        return [reward.ranking.model, reward.discriminator.model]
+    if hasattr(reward, "ranking"):  # either part may itself be an ensemble
+        return torch_models(reward.ranking) + torch_models(reward.discriminator)
     return [reward.model] if hasattr(reward, "model") else []
 
 
