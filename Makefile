@@ -18,7 +18,10 @@ MODEL_STEPS ?= ranking=6000,hold_r=6000
 # Seed ensembles (`train --ensemble`): hold_r=3 also trains HOLD-R with seeds 1 and 2 and serves the mean of the three
 # as RUN/hold_r-ens, which orders frames from cameras never trained on better than any one seed (docs/BENCHMARKS.md,
 # "Seed ensembles"; about 13-15 min more training); ENSEMBLE= trains one model each.
-ENSEMBLE ?= hold_r=3
+# discriminator=3: the early-fused discriminator's seeds differ widely on same-task goals (0.82 / 0.65 / 0.77); the
+# mean of three is 0.80-0.90 on every held-out set, and RUN/rank2reward's Eq. 5 reads it (docs/BENCHMARKS.md, "The
+# discriminator with early fusion"; about 13 min more training).
+ENSEMBLE ?= hold_r=3,discriminator=3
 # The ranking model trains without the augmentation's zoom (`train --model-crop-scale`; shift and colour jitter kept): a
 # per-frame zoom and its shift move a frame by more than the arm moves between most frame pairs of a clip, so the
 # Bradley-Terry labels are noise under it. The other models keep the zoom (HOLD-R without it: corner2 up, gripperPOV

@@ -20,7 +20,11 @@ from eval_table import fmt  # bench/ is on sys.path when this runs as a script
 from vidreward.eval.report import BASELINE_NAMES, REFERENCE_NAME
 
 VOC_MODELS = ("ranking", "hold_r", "hold_r-ens", "hold_c", "rank2reward")  # hold_r-ens: `train --ensemble hold_r=3`
-CF_MODELS = ("discriminator", "rank2reward")
+CF_MODELS = (
+    "discriminator",
+    "discriminator-ens",
+    "rank2reward",
+)  # discriminator-ens: `train --ensemble discriminator=3`
 # label, eval folder, breakdown, group, metric, models, target
 ROWS = [
     (
@@ -117,7 +121,7 @@ ROWS = [
     ),
     ("same, unseen tasks", "eval", "by_seen_task", "unseen", "voc", (REFERENCE_NAME,), "reference"),
     (
-        "paired `cf_auroc`, new episodes, `corner`: discriminator / rank2reward",
+        "paired `cf_auroc`, new episodes, `corner`: discriminator / discriminator-ens / rank2reward",
         "eval",
         "by_seen_task_camera",
         "seen/corner",

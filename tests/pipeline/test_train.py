@@ -75,6 +75,25 @@ def test_all_models_serve_through_load_reward(shards, tmp_path):
         load_reward(tmp_path / "nothing")
 
 
+def test_rank2reward_spec_serves_the_discriminators_mean_when_it_is_an_ensemble(shards, tmp_path):
+    """--ensemble discriminator=2: RUN/rank2reward's Eq. 5 reads discriminator-ens (the mean of both seeds), the
+    ranking part stays the single model, and the spec serves ranking + alpha * the discriminators' mean."""
+    from vidreward.eval.evaluate import torch_models
+
+    root, clips = shards
+    run = tmp_path / "run"
+    run_train(TrainConfig(shards=root, output=run, models=["ranking", "discriminator"], steps=2, val_every=2,
+                          ensemble={"discriminator": 2}, **TINY))  # fmt: skip
+    spec = yaml.safe_load((run / "rank2reward" / "spec.yaml").read_text())
+    assert (spec["ranking"], spec["discriminator"]) == ("../ranking", "../discriminator-ens")
+    combined = load_reward(run / "rank2reward")
+    assert len(torch_models(combined)) == 3
+    frames, goal = clips["clip08"], clips["clip08"][-1]
+    d = np.mean([load_reward(run / f).reward(frames, goal) for f in ("discriminator", "discriminator-seed1")], axis=0)
+    expected = load_reward(run / "ranking").reward(frames, goal) + spec["alpha"] * d
+    np.testing.assert_allclose(combined.reward(frames, goal), expected, rtol=1e-5, atol=1e-5)
+
+
 def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
     from vidreward.eval.evaluate import discover_models, torch_models
 

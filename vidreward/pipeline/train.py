@@ -559,10 +559,13 @@ def train_in_processes(
 
 
 def write_rank2reward_spec(cfg: TrainConfig) -> None:
+    """``RUN/rank2reward/spec.yaml``: Eq. 5 over the served ranking model and discriminator, each part the mean of
+    its seeds (``../<model>-ens``) where ``--ensemble`` trains it several times."""
     out = cfg.output / "rank2reward"
     out.mkdir(parents=True, exist_ok=True)
+    part = lambda m: f"../{m}-ens" if cfg.ensemble.get(m, 1) > 1 else f"../{m}"  # noqa: E731
     spec = {"kind": "rank2reward", "equation": "Rank2Reward Eq. 5: log p_RF(s,g) + alpha * (log D - log(1 - D))",
-            "ranking": "../ranking", "discriminator": "../discriminator", "alpha": cfg.alpha}  # fmt: skip
+            "ranking": part("ranking"), "discriminator": part("discriminator"), "alpha": cfg.alpha}  # fmt: skip
     (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
 
 
