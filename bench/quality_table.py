@@ -20,11 +20,8 @@ from eval_table import fmt  # bench/ is on sys.path when this runs as a script
 from vidreward.eval.report import BASELINE_NAMES, REFERENCE_NAME
 
 VOC_MODELS = ("ranking", "hold_r", "hold_r-ens", "hold_c", "rank2reward")  # hold_r-ens: `train --ensemble hold_r=3`
-CF_MODELS = (
-    "discriminator",
-    "discriminator-ens",
-    "rank2reward",
-)  # discriminator-ens: `train --ensemble discriminator=3`
+# discriminator-ens: `train --ensemble discriminator=3`
+CF_MODELS = ("discriminator", "discriminator-ens", "rank2reward")
 # label, eval folder, breakdown, group, metric, models, target
 ROWS = [
     (

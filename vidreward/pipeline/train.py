@@ -563,9 +563,9 @@ def write_rank2reward_spec(cfg: TrainConfig) -> None:
     its seeds (``../<model>-ens``) where ``--ensemble`` trains it several times."""
     out = cfg.output / "rank2reward"
     out.mkdir(parents=True, exist_ok=True)
-    part = lambda m: f"../{m}-ens" if cfg.ensemble.get(m, 1) > 1 else f"../{m}"  # noqa: E731
+    ranking, disc = (f"../{m}-ens" if m in cfg.ensemble else f"../{m}" for m in ("ranking", "discriminator"))
     spec = {"kind": "rank2reward", "equation": "Rank2Reward Eq. 5: log p_RF(s,g) + alpha * (log D - log(1 - D))",
-            "ranking": part("ranking"), "discriminator": part("discriminator"), "alpha": cfg.alpha}  # fmt: skip
+            "ranking": ranking, "discriminator": disc, "alpha": cfg.alpha}  # fmt: skip
     (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
 
 
