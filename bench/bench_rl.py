@@ -110,6 +110,8 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
         cmd.append("--critic-layer-norm")
     if a.init_temperature is not None:
         cmd += ["--init-temperature", str(a.init_temperature)]
+    if a.noise_beta is not None:
+        cmd += ["--noise-beta", str(a.noise_beta)]
     if reward not in ("sparse", "oracle"):
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
     if a.reward_model is not None and reward in ("ranking", "rank2reward", "hold_r", "hold_c"):
@@ -396,6 +398,8 @@ def main() -> None:
         default=None,
         help="our SAC's initial entropy temperature (default: vidreward rl's, 0.1)",
     )
+    ap.add_argument("--noise-beta", type=float, default=None,
+                    help="our SAC's exploration noise 1/f^beta (default: vidreward rl's, 0 = white; 1 = pink)")  # fmt: skip
     ap.add_argument("--reward-run", default="runs/default")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval")
     ap.add_argument("--reward-model", default=None,

@@ -39,6 +39,7 @@ def _rl(p):
         "log_every": "env steps between train.csv rows", "threads": "torch threads in the learner",
         "utd": "gradient updates per env step", "alpha": "Rank2Reward Eq. 5 weight of the D term",
         "init_temperature": "SAC: the entropy temperature before it is tuned",
+        "noise_beta": "SAC: exploration noise with spectrum 1/f^beta, drawn per episode (0 white, 1 pink)",
     }  # fmt: skip
     for name in (
         "steps",
@@ -60,6 +61,7 @@ def _rl(p):
         "gamma",
         "alpha",
         "init_temperature",
+        "noise_beta",
     ):  # int or float, as the field's default
         p.add_argument("--" + name.replace("_", "-"), type=type(d[name].default), default=d[name].default,
                        help=f"{helps.get(name, '')} (default {d[name].default})".lstrip())  # fmt: skip

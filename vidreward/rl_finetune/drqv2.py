@@ -97,6 +97,9 @@ class DrQv2Agent:
             return mu.cpu().numpy()
         return (mu + torch.randn_like(mu) * std).clamp(-1, 1).cpu().numpy()
 
+    def start_episodes(self, num_envs: int, horizon: int) -> None:
+        """DrQ-v2 explores with white noise on a schedule of steps, not episodes: nothing to draw."""
+
     def _sample(self, mu: torch.Tensor, std: float) -> torch.Tensor:
         noise = (torch.randn_like(mu) * std).clamp(-self.cfg.stddev_clip, self.cfg.stddev_clip)
         return (mu + noise).clamp(-1, 1)

@@ -70,6 +70,7 @@ class RLConfig:
     n_step: int = 1  # n-step returns (DrQ-v2 uses 3)
     critic_layer_norm: bool = False  # SAC: LayerNorm in the critics' hidden layers
     init_temperature: float = SACConfig.init_temperature  # SAC: the entropy temperature alpha before tuning
+    noise_beta: float = SACConfig.noise_beta  # SAC: exploration noise 1/f^beta per episode (0 white, 1 pink)
     frame_stack: int = 3  # DrQ-v2 only
     alpha: float = 0.5  # Rank2Reward Eq. 5 weight
     plus_sparse: bool = False  # HOLD: add the sparse success reward
@@ -120,6 +121,10 @@ class RLConfig:
             raise ValueError(f"--init-temperature must be positive and finite, got {self.init_temperature}")
         if self.agent == "drqv2" and self.init_temperature != SACConfig.init_temperature:
             raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
+        if not 0 <= self.noise_beta <= 2:
+            raise ValueError(f"--noise-beta must be in [0, 2] (0 white, 1 pink, 2 red noise), got {self.noise_beta}")
+        if self.agent == "drqv2" and self.noise_beta != SACConfig.noise_beta:
+            raise ValueError("--noise-beta is a SAC option (DrQ-v2 explores with scheduled action noise)")
         if self.agent == "drqv2" and self.n_step == 1:
             self.n_step = 3
 
@@ -169,8 +174,9 @@ class Workspace:
             self.discriminator = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
         self.env = VecEnv(self._env_spec(), cfg.num_envs)
         if cfg.agent == "sac":
-            sac_cfg = SACConfig(critic_layer_norm=cfg.critic_layer_norm, init_temperature=cfg.init_temperature)
-            self.agent = SACAgent(self.env.state_dim, self.env.action_dim, sac_cfg, cfg.device)
+            sac_cfg = SACConfig(critic_layer_norm=cfg.critic_layer_norm, init_temperature=cfg.init_temperature,
+                                noise_beta=cfg.noise_beta)  # fmt: skip
+            self.agent = SACAgent(self.env.state_dim, self.env.action_dim, sac_cfg, cfg.device, self.rng)
         else:
             self.agent = DrQv2Agent((3 * cfg.frame_stack, cfg.size, cfg.size), self.env.action_dim, DrQv2Config(),
                                     cfg.device)  # fmt: skip
@@ -250,9 +256,13 @@ class Workspace:
             self.log_train()
         return self.step >= cfg.steps
 
+    def start_episodes(self, ids: np.ndarray, frame: np.ndarray | None) -> None:
+        self.replay.start_episodes(ids, frame)
+        self.agent.start_episodes(len(ids), self.cfg.horizon)
+
     def train_episode(self) -> None:
         self._metrics = {}
-        self.collector.episode(self.act, on_reset=self.replay.start_episodes, during_step=self.update_agent,
+        self.collector.episode(self.act, on_reset=self.start_episodes, during_step=self.update_agent,
                                after_step=self.store, render=self.render_train)  # fmt: skip
 
     def evaluate(self) -> dict:

@@ -1,8 +1,13 @@
 """Soft Actor-Critic (Haarnoja et al. 2018) on Meta-World's low-dimensional state.
 
-The agent only exposes ``act(obs, step, eval_mode)`` and ``update(batch, step) -> metrics``; the loop
-owns environments, replay, rewards and logging. ``batch`` holds ``state, action, reward, discount,
+The agent only exposes ``act(obs, step, eval_mode)``, ``update(batch, step) -> metrics`` and
+``start_episodes(num_envs, horizon)``; the loop owns environments, replay, rewards and logging. ``batch`` holds ``state, action, reward, discount,
 next_state`` tensors (``discount`` already includes gamma^n).
+
+Exploration: SAC samples ``u = mu + std * eps`` with white ``eps``; ``noise_beta > 0`` draws ``eps`` per episode
+from a colored process with power spectrum ``1 / f^beta`` instead (Eberhard et al. 2023, "Pink noise is all you
+need", their ``pink-noise-rl``; beta 1 = pink): the same marginal N(0, 1) at every step, correlated in time, so an
+untrained policy drifts further and finds a sparse success more often. Evaluation acts on the mean either way.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 import torch.nn.functional as F
+from pink import ColoredNoiseProcess
 
 from vidreward.nn import adam, mlp
 from vidreward.rl_finetune.common import TwinQ, soft_update
@@ -26,14 +32,24 @@ class SACConfig:
     init_temperature: float = 0.1
     actor_update_every: int = 1
     critic_layer_norm: bool = False  # LayerNorm in the critics' hidden layers
+    noise_beta: float = 0.0  # exploration noise's spectrum 1/f^beta: 0 white (SAC's own), 1 pink, 2 red
 
 
 class SACAgent:
     uses_pixels = False
 
-    def __init__(self, state_dim: int, action_dim: int, cfg: SACConfig | None = None, device: str = "cpu"):
+    def __init__(
+        self,
+        state_dim: int,
+        action_dim: int,
+        cfg: SACConfig | None = None,
+        device: str = "cpu",
+        rng: np.random.Generator | None = None,
+    ):
         cfg = cfg or SACConfig()
         self.cfg, self.device, self.action_dim = cfg, device, action_dim
+        self.rng = rng if rng is not None else np.random.default_rng()  # colored noise only (the loop's, resumable)
+        self.noise: ColoredNoiseProcess | None = None  # this episode's colored eps; None: white (torch's)
         self.actor = mlp(state_dim, cfg.hidden, 2 * action_dim).to(device)
         self.critic = TwinQ(state_dim, action_dim, cfg.hidden, cfg.critic_layer_norm).to(device)
         self.critic_target = copy.deepcopy(self.critic)
@@ -49,9 +65,9 @@ class SACAgent:
         log_std = -5 + 0.5 * (2 - -5) * (log_std + 1)  # in [-5, 2]
         return torch.distributions.Normal(mu, log_std.exp())
 
-    def _sample(self, state: torch.Tensor):
+    def _sample(self, state: torch.Tensor, eps: torch.Tensor | None = None):
         dist = self._dist(state)
-        u = dist.rsample()
+        u = dist.rsample() if eps is None else dist.loc + dist.scale * eps
         a = torch.tanh(u)
         log_prob = (dist.log_prob(u) - 2 * (np.log(2) - u - F.softplus(-2 * u))).sum(-1)
         return a, log_prob
@@ -62,8 +78,14 @@ class SACAgent:
         if eval_mode:
             a = torch.tanh(self._dist(state).mean)
         else:
-            a, _ = self._sample(state)
+            eps = None if self.noise is None else torch.as_tensor(self.noise.sample(), dtype=torch.float32)
+            a, _ = self._sample(state, None if eps is None else eps.to(self.device))
         return a.cpu().numpy()
+
+    def start_episodes(self, num_envs: int, horizon: int) -> None:
+        """New episodes begin in all ``num_envs`` envs: with colored noise, draw their (E, A, horizon) eps."""
+        if self.cfg.noise_beta > 0:
+            self.noise = ColoredNoiseProcess(self.cfg.noise_beta, (num_envs, self.action_dim, horizon), rng=self.rng)
 
     def update(self, batch: dict, step: int) -> dict:
         s, a, r, discount, s2 = (batch[k] for k in ("state", "action", "reward", "discount", "next_state"))
