@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -87,3 +88,53 @@ def test_the_learners_adam_updates_all_tensors_at_once_with_the_default_adams_nu
         )
     assert torch.equal(params[0], params[1])
     assert adam([torch.zeros(2, requires_grad=True)], 1e-3).defaults["foreach"] is True
+
+
+def _training_actions(beta: float, episodes: int = 4, horizon: int = 150, seed: int = 0) -> np.ndarray:
+    """(episodes, horizon, A) exploration actions of an untrained agent in one fixed state."""
+    torch.manual_seed(seed)
+    agent = SACAgent(5, 4, SACConfig(noise_beta=beta), rng=np.random.default_rng(seed))
+    obs = {"state": np.zeros((1, 5), np.float32)}
+    out = []
+    for _ in range(episodes):
+        agent.start_episodes(1, horizon)
+        out.append([agent.act(obs, step, eval_mode=False)[0] for step in range(horizon)])
+    return np.array(out)
+
+
+def _lag1_autocorrelation(x: np.ndarray) -> float:
+    x = x - x.mean(axis=1, keepdims=True)
+    return float((x[:, 1:] * x[:, :-1]).sum() / (x * x).sum())
+
+
+def test_pink_noise_is_correlated_in_time_where_white_is_not_and_evaluation_ignores_it():
+    white, pink = _training_actions(0.0), _training_actions(1.0)
+    assert abs(_lag1_autocorrelation(white)) < 0.1
+    assert _lag1_autocorrelation(pink) > 0.5
+    assert pink.std() > 0.1 and np.abs(pink).max() <= 1  # still noise around the mean, still squashed by tanh
+    assert np.array_equal(pink, _training_actions(1.0))  # the noise comes from the rng it is given
+    assert not np.array_equal(pink, _training_actions(1.0, seed=1))
+    torch.manual_seed(0)
+    agent = SACAgent(5, 4, SACConfig(noise_beta=1.0), rng=np.random.default_rng(0))
+    agent.start_episodes(2, 10)
+    obs = {"state": np.zeros((2, 5), np.float32)}
+    first = agent.act(obs, 0, eval_mode=True)
+    assert agent.noise.idx == 0  # evaluation draws no noise: it acts on the mean
+    assert np.array_equal(first, agent.act(obs, 1, eval_mode=True))
+    assert agent.act(obs, 0, eval_mode=False).shape == (2, 4) and agent.noise.idx == 1
+
+
+def test_noise_beta_is_checked_and_fixed_for_a_resumed_run(tmp_path, capsys):
+    for bad in (-0.5, 2.5):
+        with pytest.raises(ValueError, match=r"--noise-beta must be in \[0, 2\]"):
+            RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "x", noise_beta=bad)
+    with pytest.raises(ValueError, match="--noise-beta is a SAC option"):
+        RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "y", agent="drqv2", noise_beta=1.0)
+    assert SACAgent(5, 2).noise is None and SACAgent(5, 2).start_episodes(2, 10) is None  # white: torch's own noise
+    out = tmp_path / "t"
+    argv = ["rl", "--task", "reach-v3", "--reward", "sparse", "--steps", "80", "--num-envs", "1", "--horizon", "20",
+            "--seed-steps", "20", "--eval-every", "80", "--eval-episodes", "1", "--noise-beta", "1",
+            "--output", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    assert main([*argv, "--resume", "--noise-beta", "0"]) == 2  # what was collected under it cannot change
+    assert "noise_beta 1.0 -> 0.0" in capsys.readouterr().err
