@@ -7,6 +7,10 @@ succeeds by chance. Two chance policies, no rendering, the RL stage's horizon an
 - ``constant``: one uniform action drawn per episode and held, plus N(0, 0.3) noise per step (an untrained
   tanh-Gaussian actor is close to this: its mean barely depends on the state, so the arm drifts one way).
 
+``--noise-colors`` adds two more that differ only in time correlation: ``tanh(eps_t)`` with ``eps`` white
+N(0, 1) (``white``) or a 1/f process with the same N(0, 1) marginal, drawn per episode (``pink``, what
+``vidreward rl --noise-beta 1`` explores with).
+
 A task is a calibration candidate when chance success is rare but not zero (1-20 % of episodes): `sparse` then
 gets a foothold and a better reward has room above it. Prints a markdown table (and writes it with --output).
 
@@ -23,7 +27,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from pink import ColoredNoiseProcess  # noqa: E402
+
 from vidreward.datasets.metaworld_render import make_env  # noqa: E402
+
+POLICIES = ("uniform", "constant")
+COLORS = ("white", "pink")
 
 
 def all_tasks() -> list[str]:
@@ -41,11 +50,14 @@ def chance_success(task: str, policy: str, episodes: int, horizon: int, seed: in
         for ep in range(episodes):
             env.reset(seed=seed + ep)
             held = rng.uniform(-1, 1, 4)
+            pink = ColoredNoiseProcess(1.0, (4, horizon), rng=rng) if policy == "pink" else None
             for _ in range(horizon):
                 if policy == "uniform":
                     action = rng.uniform(-1, 1, 4)
-                else:
+                elif policy == "constant":
                     action = np.clip(held + rng.normal(0, 0.3, 4), -1, 1)
+                else:
+                    action = np.tanh(rng.normal(0, 1, 4) if pink is None else pink.sample())
                 _, _, _, _, info = env.step(action.astype(np.float32))
                 if info["success"]:
                     wins += 1
@@ -62,6 +74,7 @@ def main() -> None:
     p.add_argument("--horizon", type=int, default=150, help="the RL stage's episode length")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--output", type=Path, default=None)
+    p.add_argument("--noise-colors", action="store_true", help="also tanh of white and of pink N(0, 1) noise")
     a = p.parse_args()
     if a.episodes < 1 or a.horizon < 1:
         p.error(f"--episodes and --horizon must be at least 1, got {a.episodes}, {a.horizon}")
@@ -73,15 +86,16 @@ def main() -> None:
         f"Chance success per Meta-World task: share of {a.episodes} episodes (horizon {a.horizon}, seed {a.seed}) with a "
         "success at any step.",
         "",
-        "| task | uniform | constant + noise | candidate |",
-        "|---|---|---|---|",
     ]
+    policies = POLICIES + (COLORS if a.noise_colors else ())
+    names = ["uniform", "constant + noise"] + (["tanh(white)", "tanh(pink)"] if a.noise_colors else [])
+    lines += ["| task | " + " | ".join(names) + " | candidate |", "|---|" + "---|" * (len(names) + 1)]
     t0 = time.time()
     for i, task in enumerate(tasks):
-        rates = [chance_success(task, pol, a.episodes, a.horizon, a.seed) for pol in ("uniform", "constant")]
+        rates = [chance_success(task, pol, a.episodes, a.horizon, a.seed) for pol in policies]
         best = max(rates)
         mark = "yes" if 0 < best <= 0.2 else ("too easy" if best > 0.2 else "")
-        lines.append(f"| {task} | {rates[0]:.2f} | {rates[1]:.2f} | {mark} |")
+        lines.append(f"| {task} | " + " | ".join(f"{r:.2f}" for r in rates) + f" | {mark} |")
         print(f"[{i + 1}/{len(tasks)} {time.time() - t0:.0f}s] {lines[-1]}", file=sys.stderr, flush=True)
     text = "\n".join(lines) + "\n"
     print(text)
