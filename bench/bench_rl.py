@@ -121,6 +121,36 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
     return cmd
 
 
+# What our SAC learns under, with vidreward rl's defaults for a flag a command leaves out: evidence run under other
+# values is another agent, so a benchmark folder refuses to count it as a finished cell.
+LEARNER_DEFAULTS = {"--horizon": 150.0, "--utd": 0.5, "--n-step": 1.0, "--init-temperature": 0.1,
+                    "--noise-beta": 0.0, "--critic-layer-norm": False}  # fmt: skip
+
+
+def learner_settings(cmd: list[str] | str) -> dict:
+    """``LEARNER_DEFAULTS``' flags as ``cmd`` (a ``vidreward rl`` command, or run.json's string of one) sets them."""
+    tokens = cmd.split() if isinstance(cmd, str) else list(cmd)
+    out = dict(LEARNER_DEFAULTS)
+    for flag, default in LEARNER_DEFAULTS.items():
+        if flag in tokens:
+            out[flag] = True if isinstance(default, bool) else float(tokens[tokens.index(flag) + 1])
+    return out
+
+
+def check_same_learner(evidence: Path, cmd: list[str]) -> None:
+    """Refuse to count a finished cell in ``evidence`` that our SAC ran under other settings than ``cmd``'s."""
+    recorded = json.loads((evidence / "run.json").read_text()).get("command", "")
+    if "vidreward rl" not in recorded or "vidreward" not in cmd:
+        return
+    old, new = learner_settings(recorded), learner_settings(cmd)
+    diff = [f"{k} {old[k]} -> {new[k]}" for k in old if old[k] != new[k]]
+    if diff:
+        raise SystemExit(
+            f"bench_rl: {evidence} was run with other agent settings ({', '.join(diff)}); "
+            "give --results a folder of its own"
+        )
+
+
 def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     """Run (or resume) one run in ``work``; copy its eval.csv into ``evidence`` with run.json."""
     # A run stopped before its first checkpoint leaves eval.csv alone: `--resume` then starts it afresh (without
@@ -425,8 +455,6 @@ def main() -> None:
     if a.suite != "summary":
         for seed, task, name in jobs:
             evidence = root / task / name / f"seed{seed}"
-            if finished(evidence, a.steps):
-                continue
             # Our SAC with the dense reward is both the agent suite's "vidreward" and the rewards suite's "oracle":
             # one run (same command) serves both.
             shared = a.results is None and (
@@ -440,6 +468,9 @@ def main() -> None:
                        "--horizon", str(a.horizon), "--output", str(work)]  # fmt: skip
             else:
                 cmd = ours_command(task, "oracle" if a.suite == "agent" else name, seed, a, work)
+            if finished(evidence, a.steps):
+                check_same_learner(evidence, cmd)
+                continue
             try:
                 run_one(cmd, work, evidence, f"{root.name} {task} {name} seed {seed}", a)
             except subprocess.CalledProcessError as e:  # e.g. no expert clips of the task: say so, go on

@@ -148,15 +148,16 @@ def test_ours_command_passes_agent_options_only_when_asked(tmp_path, bench_rl):
 
     a = Namespace(steps=1000, eval_every=500, eval_episodes=2, horizon=150, utd=0.5, reward_run="runs/x",
                   expert_shards="data/shards", n_step=None, critic_layer_norm=False, init_temperature=None,
-                  reward_model=None)  # fmt: skip
+                  reward_model=None, noise_beta=None)  # fmt: skip
     cmd = bench_rl.ours_command("drawer-close-v3", "sparse", 0, a, tmp_path)
     assert "--n-step" not in cmd and "--reward-run" not in cmd and "--critic-layer-norm" not in cmd
-    assert "--init-temperature" not in cmd and "--reward-model" not in cmd
+    assert "--init-temperature" not in cmd and "--reward-model" not in cmd and "--noise-beta" not in cmd
     a.n_step, a.critic_layer_norm, a.init_temperature, a.reward_model = 3, True, 0.01, "hold_r-ens"
+    a.noise_beta = 1.0
     cmd = bench_rl.ours_command("drawer-close-v3", "hold_r", 0, a, tmp_path)
     assert cmd[cmd.index("--n-step") + 1] == "3" and "--plus-sparse" in cmd and "--reward-run" in cmd
     assert "--critic-layer-norm" in cmd and cmd[cmd.index("--init-temperature") + 1] == "0.01"
-    assert cmd[cmd.index("--reward-model") + 1] == "hold_r-ens"
+    assert cmd[cmd.index("--reward-model") + 1] == "hold_r-ens" and cmd[cmd.index("--noise-beta") + 1] == "1.0"
     assert "--reward-model" not in bench_rl.ours_command("drawer-close-v3", "pixel", 0, a, tmp_path)
 
 
@@ -168,3 +169,18 @@ def test_bands_apart_from_needs_every_later_evaluation_apart(bench_rl):
     curves = {("t", r): bench_rl.curve_row("t", r, [m], steps)[1] for r, m in (("hold_r", hold), ("sparse", sparse))}
     assert bench_rl.bands_apart_from(curves, "t", "hold_r", "sparse") == 10000
     assert bench_rl.bands_apart_from(curves, "t", "sparse", "hold_r") is None
+
+
+def test_a_finished_cell_of_another_agent_setting_is_refused_not_counted(tmp_path, bench_rl):
+    ev = tmp_path / "rl" / "a-v3" / "sparse" / "seed0"
+    ev.mkdir(parents=True)
+    white = ".venv/bin/python -m vidreward rl --task a-v3 --reward sparse --seed 0 --horizon 150 --output w/x"
+    (ev / "run.json").write_text(json.dumps({"command": white}))
+    same = ["python", "-m", "vidreward", "rl", "--task", "a-v3", "--output", "elsewhere", "--noise-beta", "0"]
+    bench_rl.check_same_learner(ev, same)  # left-out flags are vidreward rl's defaults: the same agent
+    pink = [*same[:-1], "1.0"]
+    with pytest.raises(SystemExit, match=r"other agent settings \(--noise-beta 0.0 -> 1.0\)"):
+        bench_rl.check_same_learner(ev, pink)
+    with pytest.raises(SystemExit, match="--n-step 1.0 -> 3.0"):
+        bench_rl.check_same_learner(ev, [*same, "--n-step", "3"])
+    assert bench_rl.learner_settings(white + " --critic-layer-norm")["--critic-layer-norm"] is True
