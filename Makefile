@@ -155,21 +155,39 @@ bench: setup $(RUN)/done
 	$(PY) bench/bench_train.py --shards $(DATA)/shards --run $(RUN)
 	$(PY) bench/bench_eval.py
 
-# The RL benchmark (long: hours on 2 cores; resumable, run it in the background, results under docs/results/rl).
-# First the agent check (our SAC beside stable-baselines3's, dense reward), then the rewards. Tasks need expert
-# clips in the data (goal image, D's positives); faucet-close is one the reward models were never trained on.
-BENCH_RL_TASKS ?= drawer-close-v3,button-press-topdown-v3,faucet-close-v3
-# The committed cells (docs/results/rl) used the reward models and data of the 2026-12-16 `make demo` (before the
-# hand-carried views; runs/rl-models-2026-12-16 and data-rl-2026-12-16, passed as BENCH_RL_RUN and BENCH_RL_DATA,
-# lost with a machine restart on 2026-12-17). Finished cells are skipped, so to benchmark today's `make demo` models move
-# docs/results/rl aside first; otherwise the missing cells would be filled with other models than the rest.
+# The RL benchmark (long: hours on 2 cores; resumable, run it in the background, results under
+# docs/results/$(BENCH_RL_RESULTS)). First the agent check (our SAC beside stable-baselines3's, dense reward), then the
+# rewards. Calibrated tasks: with pink exploration noise (`--noise-beta 1`) `sparse` alone learns these three partly
+# in 30k steps on every seed run (final 0.1-0.6, 0.1-1.0, 0.1-0.6), where with SAC's white noise it never succeeds
+# on any of them; with pink noise drawer-close is too easy (100 % by 10.2k steps on all three seeds) (docs/BENCHMARKS.md,
+# "Pink exploration noise"). Tasks need expert clips (goal image, D's positives): button-press is a trained task;
+# coffee-button and door-close, never trained on, get held-out clips rendered like make shards' held-out tasks.
+# BENCH_RL_NOISE=0 BENCH_RL_RESULTS=rl BENCH_RL_TASKS=drawer-close-v3,button-press-topdown-v3,faucet-close-v3 is
+# the earlier white-noise benchmark (docs/results/rl, reward models of 2026-12-16); bench_rl.py refuses to mix agents
+# in one folder.
+BENCH_RL_TASKS ?= button-press-v3,coffee-button-v3,door-close-v3
+BENCH_RL_NOISE ?= 1
+BENCH_RL_RESULTS ?= rl-pink
 BENCH_RL_STEPS ?= 30000
 BENCH_RL_RUN ?= $(RUN)
 BENCH_RL_DATA ?= $(DATA)
-bench-rl: setup $(BENCH_RL_RUN)/done $(BENCH_RL_DATA)/shards-eval/manifest.parquet
-	$(PY) bench/bench_rl.py agent --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2
-	$(PY) bench/bench_rl.py rewards --tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) --seeds 0,1,2 \
-		--reward-run $(BENCH_RL_RUN) --expert-shards $(BENCH_RL_DATA)/shards,$(BENCH_RL_DATA)/shards-eval
+space := $(subst ,, )
+# The benchmark tasks make shards renders no clips of: held-out expert clips of them (seed 1, un-jittered corner and
+# corner3), in $(BENCH_RL_DATA)/shards-bench.
+BENCH_RL_CLIP_TASKS = $(filter-out $(subst $(comma),$(space),$(DEMO_TASKS) $(HOLDOUT_TASKS)),$(subst $(comma),$(space),$(BENCH_RL_TASKS)))
+$(BENCH_RL_DATA)/shards-bench/manifest.parquet: | setup
+	$(VR) render-demos --tasks $(subst $(space),$(comma),$(BENCH_RL_CLIP_TASKS)) $(HOLDOUT_RENDER_FLAGS) \
+		--output $(BENCH_RL_DATA)/demos-bench
+	$(VR) shards --source ssv2 --input $(BENCH_RL_DATA)/demos-bench --output $(BENCH_RL_DATA)/shards-bench --size 64 \
+		--workers $(WORKERS)
+BENCH_RL_EXPERT = $(BENCH_RL_DATA)/shards,$(BENCH_RL_DATA)/shards-eval$(if $(BENCH_RL_CLIP_TASKS),$(comma)$(BENCH_RL_DATA)/shards-bench)
+bench-rl: setup $(BENCH_RL_RUN)/done $(BENCH_RL_DATA)/shards-eval/manifest.parquet \
+		$(if $(BENCH_RL_CLIP_TASKS),$(BENCH_RL_DATA)/shards-bench/manifest.parquet)
+	$(PY) bench/bench_rl.py agent --tasks $(BENCH_RL_TASKS) --all-tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) \
+		--seeds 0,1,2 --noise-beta $(BENCH_RL_NOISE) --results $(BENCH_RL_RESULTS)-agent
+	$(PY) bench/bench_rl.py rewards --tasks $(BENCH_RL_TASKS) --all-tasks $(BENCH_RL_TASKS) --steps $(BENCH_RL_STEPS) \
+		--seeds 0,1,2 --noise-beta $(BENCH_RL_NOISE) --results $(BENCH_RL_RESULTS) --reward-run $(BENCH_RL_RUN) \
+		--expert-shards $(BENCH_RL_EXPERT)
 
 # Before RL: the frozen rewards of $(RUN) on off-expert states (an untrained actor's drift to the workspace edge, and
 # the hand parked at random points of the workspace with the task undone), Spearman with the dense reward and with the
