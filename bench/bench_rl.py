@@ -121,19 +121,23 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
     return cmd
 
 
-# What our SAC learns under, with vidreward rl's defaults for a flag a command leaves out: evidence run under other
-# values is another agent, so a benchmark folder refuses to count it as a finished cell.
-LEARNER_DEFAULTS = {"--horizon": 150.0, "--utd": 0.5, "--n-step": 1.0, "--init-temperature": 0.1,
-                    "--noise-beta": 0.0, "--critic-layer-norm": False}  # fmt: skip
+# What our SAC learns under: evidence run under other values is another agent, so a benchmark folder refuses to
+# count it as a finished cell. A flag a command leaves out has vidreward rl's default (RLConfig's).
+LEARNER_FIELDS = ("horizon", "utd", "n_step", "init_temperature", "noise_beta", "critic_layer_norm")
 
 
 def learner_settings(cmd: list[str] | str) -> dict:
-    """``LEARNER_DEFAULTS``' flags as ``cmd`` (a ``vidreward rl`` command, or run.json's string of one) sets them."""
+    """``LEARNER_FIELDS`` as ``cmd`` (a ``vidreward rl`` command, or run.json's string of one) sets them, by flag."""
+    from vidreward.rl_finetune.loop import RLConfig
+
     tokens = cmd.split() if isinstance(cmd, str) else list(cmd)
-    out = dict(LEARNER_DEFAULTS)
-    for flag, default in LEARNER_DEFAULTS.items():
-        if flag in tokens:
-            out[flag] = True if isinstance(default, bool) else float(tokens[tokens.index(flag) + 1])
+    out = {}
+    for name in LEARNER_FIELDS:
+        flag, default = "--" + name.replace("_", "-"), RLConfig.__dataclass_fields__[name].default
+        if isinstance(default, bool):
+            out[flag] = flag in tokens or default
+        else:
+            out[flag] = float(tokens[tokens.index(flag) + 1]) if flag in tokens else float(default)
     return out
 
 
@@ -461,7 +465,6 @@ def main() -> None:
                 (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
             )
             work = WORK / "oracle" / task / f"seed{seed}" if shared else WORK / root.name / task / name / f"seed{seed}"
-            work.parent.mkdir(parents=True, exist_ok=True)
             if a.suite == "agent" and name == "sb3":
                 cmd = [sys.executable, str(HERE / "sb3_sac.py"), "--task", task, "--reward", "oracle", "--seed", str(seed),
                        "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
@@ -471,6 +474,7 @@ def main() -> None:
             if finished(evidence, a.steps):
                 check_same_learner(evidence, cmd)
                 continue
+            work.parent.mkdir(parents=True, exist_ok=True)
             try:
                 run_one(cmd, work, evidence, f"{root.name} {task} {name} seed {seed}", a)
             except subprocess.CalledProcessError as e:  # e.g. no expert clips of the task: say so, go on

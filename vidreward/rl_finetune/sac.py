@@ -1,8 +1,8 @@
 """Soft Actor-Critic (Haarnoja et al. 2018) on Meta-World's low-dimensional state.
 
 The agent only exposes ``act(obs, step, eval_mode)``, ``update(batch, step) -> metrics`` and
-``start_episodes(num_envs, horizon)``; the loop owns environments, replay, rewards and logging. ``batch`` holds ``state, action, reward, discount,
-next_state`` tensors (``discount`` already includes gamma^n).
+``start_episodes(num_envs, horizon)``; the loop owns environments, replay, rewards and logging. ``batch`` holds
+``state, action, reward, discount, next_state`` tensors (``discount`` already includes gamma^n).
 
 Exploration: SAC samples ``u = mu + std * eps`` with white ``eps``; ``noise_beta > 0`` draws ``eps`` per episode
 from a colored process with power spectrum ``1 / f^beta`` instead (Eberhard et al. 2023, "Pink noise is all you
@@ -78,8 +78,12 @@ class SACAgent:
         if eval_mode:
             a = torch.tanh(self._dist(state).mean)
         else:
-            eps = None if self.noise is None else torch.as_tensor(self.noise.sample(), dtype=torch.float32)
-            a, _ = self._sample(state, None if eps is None else eps.to(self.device))
+            eps = (
+                None
+                if self.noise is None
+                else torch.as_tensor(self.noise.sample(), dtype=torch.float32, device=self.device)
+            )
+            a, _ = self._sample(state, eps)
         return a.cpu().numpy()
 
     def start_episodes(self, num_envs: int, horizon: int) -> None:
