@@ -158,8 +158,8 @@ bench: setup $(RUN)/done
 # The RL benchmark (long: hours on 2 cores; resumable, run it in the background, results under
 # docs/results/$(BENCH_RL_RESULTS)). First the agent check (our SAC beside stable-baselines3's, dense reward), then the
 # rewards. Calibrated tasks: with pink exploration noise (`--noise-beta 1`) `sparse` alone learns these three partly
-# in 30k steps on every seed run (final 0.1-0.6, 0.1-1.0, 0.1-0.6), where with SAC's white noise it never succeeds
-# on any of them; with pink noise drawer-close is too easy (100 % by 10.2k steps on all three seeds) (docs/BENCHMARKS.md,
+# in 30k steps on every seed run (final 0.1-0.6, 0.1-1.0, 0.1-1.0), where with SAC's white noise (seed 0) it never
+# succeeds on any of them; with pink noise drawer-close is too easy (100 % by 10.2k steps on all three seeds) (docs/BENCHMARKS.md,
 # "Pink exploration noise"). Tasks need expert clips (goal image, D's positives): button-press is a trained task;
 # coffee-button and door-close, never trained on, get held-out clips rendered like make shards' held-out tasks.
 # BENCH_RL_NOISE=0 BENCH_RL_RESULTS=rl BENCH_RL_TASKS=drawer-close-v3,button-press-topdown-v3,faucet-close-v3 is
