@@ -410,7 +410,7 @@ def plot(curves: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("suite", choices=["rewards", "agent", "summary"])
     ap.add_argument("--tasks", default=BENCH_TASKS)
@@ -445,7 +445,9 @@ def main() -> None:
     ap.add_argument("--results", default=None,
                     help="evidence folder under docs/results (default rl, or rl-agent for the agent suite); a benchmark "
                          "with other settings (e.g. --horizon) needs its own, so that its runs never mix with these")  # fmt: skip
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
+    if a.noise_beta is not None and not 0 <= a.noise_beta <= 2:
+        ap.error(f"--noise-beta must be in [0, 2] (0 white, 1 pink, 2 red noise), got {a.noise_beta}")
     seeds, tasks, all_tasks = [int(s) for s in a.seeds.split(",")], a.tasks.split(","), a.all_tasks.split(",")
     if a.suite == "agent":
         root = DOCS / (a.results or "rl-agent")

@@ -184,3 +184,12 @@ def test_a_finished_cell_of_another_agent_setting_is_refused_not_counted(tmp_pat
     with pytest.raises(SystemExit, match="--n-step 1.0 -> 3.0"):
         bench_rl.check_same_learner(ev, [*same, "--n-step", "3"])
     assert bench_rl.learner_settings(white + " --critic-layer-norm")["--critic-layer-norm"] is True
+
+
+def test_an_out_of_range_noise_beta_is_refused_before_any_run(tmp_path, bench_rl, monkeypatch, capsys):
+    monkeypatch.setattr(bench_rl, "DOCS", tmp_path)
+    monkeypatch.setattr(bench_rl, "run_one", lambda *a, **k: pytest.fail("a run started"))
+    with pytest.raises(SystemExit):
+        bench_rl.main(["rewards", "--tasks", "reach-v3", "--rewards", "sparse", "--noise-beta", "3"])
+    assert "--noise-beta must be in [0, 2]" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
