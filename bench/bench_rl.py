@@ -146,13 +146,37 @@ def check_same_learner(evidence: Path, cmd: list[str]) -> None:
     recorded = json.loads((evidence / "run.json").read_text()).get("command", "")
     if "vidreward rl" not in recorded or "vidreward" not in cmd:
         return
-    old, new = learner_settings(recorded), learner_settings(cmd)
+    refuse_other_learner(evidence, learner_settings(recorded), learner_settings(cmd))
+
+
+def refuse_other_learner(where: Path, old: dict, new: dict) -> None:
     diff = [f"{k} {old[k]} -> {new[k]}" for k in old if old[k] != new[k]]
     if diff:
         raise SystemExit(
-            f"bench_rl: {evidence} was run with other agent settings ({', '.join(diff)}); "
+            f"bench_rl: {where} was run with other agent settings ({', '.join(diff)}); "
             "give --results a folder of its own"
         )
+
+
+def oracle_work(root: str, suite: str, task: str, seed: int) -> Path:
+    """The work folder of our SAC on the dense reward: both the agent suite's "vidreward" and the rewards suite's
+    "oracle", so one run serves both. An agent suite's folder ``X-agent`` pairs with the rewards suite's ``X``
+    (``rl-agent`` with ``rl``, ``rl-pink-agent`` with ``rl-pink``); the defaults keep their old folder."""
+    base = root.removesuffix("-agent") if suite == "agent" else root
+    return WORK / "oracle" / task / f"seed{seed}" if base == "rl" else WORK / base / task / "oracle" / f"seed{seed}"
+
+
+def check_same_work(work: Path, cmd: list[str]) -> None:
+    """Refuse to copy a finished run of ``work`` (e.g. run by the other suite) that ran under other agent
+    settings than ``cmd``'s, as its config.yaml records them."""
+    import yaml
+
+    config = work / "config.yaml"
+    if "vidreward" not in cmd or not config.exists():
+        return
+    cfg = yaml.safe_load(config.read_text())
+    old = {f"--{k.replace('_', '-')}": cfg[k] if isinstance(cfg[k], bool) else float(cfg[k]) for k in LEARNER_FIELDS}
+    refuse_other_learner(work, old, learner_settings(cmd))
 
 
 def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
@@ -165,6 +189,7 @@ def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     t0, vers = time.time(), versions()  # the code the run starts with
     done = read_eval(work / "eval.csv")
     if (work / "summary.json").exists() and done and done[-1]["step"] >= a.steps:  # run by the other suite
+        check_same_work(work, cmd)
         print(f"[{time.strftime('%H:%M:%S')}] {label}: finished in {work}, copying its evidence", flush=True)
     else:
         print(f"[{time.strftime('%H:%M:%S')}] {label}: {' '.join(cmd)}", flush=True)
@@ -461,12 +486,12 @@ def main(argv: list[str] | None = None) -> None:
     if a.suite != "summary":
         for seed, task, name in jobs:
             evidence = root / task / name / f"seed{seed}"
-            # Our SAC with the dense reward is both the agent suite's "vidreward" and the rewards suite's "oracle":
-            # one run (same command) serves both.
-            shared = a.results is None and (
-                (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
+            shared = (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
+            work = (
+                oracle_work(root.name, a.suite, task, seed)
+                if shared
+                else WORK / root.name / task / name / f"seed{seed}"
             )
-            work = WORK / "oracle" / task / f"seed{seed}" if shared else WORK / root.name / task / name / f"seed{seed}"
             if a.suite == "agent" and name == "sb3":
                 cmd = [sys.executable, str(HERE / "sb3_sac.py"), "--task", task, "--reward", "oracle", "--seed", str(seed),
                        "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),

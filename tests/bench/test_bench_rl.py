@@ -193,3 +193,38 @@ def test_an_out_of_range_noise_beta_is_refused_before_any_run(tmp_path, bench_rl
         bench_rl.main(["rewards", "--tasks", "reach-v3", "--rewards", "sparse", "--noise-beta", "3"])
     assert "--noise-beta must be in [0, 2]" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_the_oracle_run_is_shared_by_paired_agent_and_rewards_folders(bench_rl):
+    w = bench_rl.oracle_work
+    assert (
+        w("rl-agent", "agent", "a-v3", 1)
+        == w("rl", "rewards", "a-v3", 1)
+        == bench_rl.WORK / "oracle" / "a-v3" / "seed1"
+    )
+    assert w("rl-pink-agent", "agent", "a-v3", 0) == w("rl-pink", "rewards", "a-v3", 0)
+    assert w("rl-pink", "rewards", "a-v3", 0) == bench_rl.WORK / "rl-pink" / "a-v3" / "oracle" / "seed0"
+    assert w("rl-pink-agent", "agent", "a-v3", 0) != w("rl", "rewards", "a-v3", 0)
+
+
+def test_a_finished_work_folder_of_other_agent_settings_is_not_copied(tmp_path, bench_rl):
+    """The other suite's finished oracle run is copied only when it ran under the same learner settings."""
+    from types import SimpleNamespace
+
+    import yaml
+
+    from vidreward.rl_finetune.loop import RLConfig
+
+    work, evidence = tmp_path / "work", tmp_path / "evidence"
+    work.mkdir()
+    (work / "eval.csv").write_text("step,success_rate,return_env,episodes\n0,0.0,1.0,10\n20,0.5,2.0,10\n")
+    (work / "summary.json").write_text("{}")
+    cfg = {k: RLConfig.__dataclass_fields__[k].default for k in bench_rl.LEARNER_FIELDS}
+    (work / "config.yaml").write_text(yaml.safe_dump({**cfg, "noise_beta": 1.0}))
+    a = SimpleNamespace(steps=20, commit=False)
+    cmd = ["python", "-m", "vidreward", "rl", "--noise-beta", "1.0"]
+    with pytest.raises(SystemExit, match=r"--noise-beta 1.0 -> 0.0"):
+        bench_rl.run_one(cmd[:4], work, evidence, "t", a)
+    assert not evidence.exists()
+    bench_rl.run_one(cmd, work, evidence, "t", a)
+    assert bench_rl.read_eval(evidence / "eval.csv")[-1]["success_rate"] == 0.5
