@@ -144,9 +144,17 @@ def learner_settings(cmd: list[str] | str) -> dict:
 def check_same_learner(evidence: Path, cmd: list[str]) -> None:
     """Refuse to count a finished cell in ``evidence`` that our SAC ran under other settings than ``cmd``'s."""
     recorded = json.loads((evidence / "run.json").read_text()).get("command", "")
-    if "vidreward rl" not in recorded or "vidreward" not in cmd:
-        return
-    refuse_other_learner(evidence, learner_settings(recorded), learner_settings(cmd))
+    if "vidreward rl" in recorded and "vidreward" in cmd:
+        refuse_other_learner(evidence, learner_settings(recorded), learner_settings(cmd))
+    elif "sb3_sac.py" in recorded and any(c.endswith("sb3_sac.py") for c in cmd):
+        refuse_other_learner(evidence, sb3_settings(recorded), sb3_settings(cmd))
+
+
+def sb3_settings(cmd: list[str] | str) -> dict:
+    """The settings of ``bench/sb3_sac.py`` a benchmark varies (its defaults where a command leaves them out)."""
+    tokens = cmd.split() if isinstance(cmd, str) else list(cmd)
+    defaults = {"--horizon": 150.0, "--noise-beta": 0.0}
+    return {f: float(tokens[tokens.index(f) + 1]) if f in tokens else d for f, d in defaults.items()}
 
 
 def refuse_other_learner(where: Path, old: dict, new: dict) -> None:
@@ -496,6 +504,8 @@ def main(argv: list[str] | None = None) -> None:
                 cmd = [sys.executable, str(HERE / "sb3_sac.py"), "--task", task, "--reward", "oracle", "--seed", str(seed),
                        "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
                        "--horizon", str(a.horizon), "--output", str(work)]  # fmt: skip
+                if a.noise_beta is not None:
+                    cmd += ["--noise-beta", str(a.noise_beta)]
             else:
                 cmd = ours_command(task, "oracle" if a.suite == "agent" else name, seed, a, work)
             if finished(evidence, a.steps):

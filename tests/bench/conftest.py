@@ -21,6 +21,11 @@ def bench_rl():
 
 
 @pytest.fixture(scope="module")
+def sb3_sac():
+    return load_script("sb3_sac")
+
+
+@pytest.fixture(scope="module")
 def alignment():
     return load_script("reward_alignment")
 

@@ -228,3 +228,14 @@ def test_a_finished_work_folder_of_other_agent_settings_is_not_copied(tmp_path, 
     assert not evidence.exists()
     bench_rl.run_one(cmd, work, evidence, "t", a)
     assert bench_rl.read_eval(evidence / "eval.csv")[-1]["success_rate"] == 0.5
+
+
+def test_a_finished_sb3_cell_of_other_exploration_noise_is_refused(tmp_path, bench_rl):
+    ev = tmp_path / "rl-pink-agent" / "a-v3" / "sb3" / "seed0"
+    ev.mkdir(parents=True)
+    white = ".venv/bin/python bench/sb3_sac.py --task a-v3 --reward oracle --seed 0 --horizon 150 --output w"
+    (ev / "run.json").write_text(json.dumps({"command": white}))
+    cmd = ["python", "bench/sb3_sac.py", "--task", "a-v3", "--horizon", "150"]
+    bench_rl.check_same_learner(ev, [*cmd, "--noise-beta", "0.0"])
+    with pytest.raises(SystemExit, match=r"--noise-beta 0.0 -> 1.0"):
+        bench_rl.check_same_learner(ev, [*cmd, "--noise-beta", "1.0"])
