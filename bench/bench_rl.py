@@ -126,19 +126,33 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
 LEARNER_FIELDS = ("horizon", "utd", "n_step", "init_temperature", "noise_beta", "critic_layer_norm")
 
 
-def learner_settings(cmd: list[str] | str) -> dict:
-    """``LEARNER_FIELDS`` as ``cmd`` (a ``vidreward rl`` command, or run.json's string of one) sets them, by flag."""
+# bench/sb3_sac.py's settings a benchmark varies, with its defaults.
+SB3_DEFAULTS = {"--horizon": 150.0, "--noise-beta": 0.0}
+
+
+def learner_defaults() -> dict:
+    """``LEARNER_FIELDS`` by flag, with vidreward rl's defaults (RLConfig's)."""
     from vidreward.rl_finetune.loop import RLConfig
 
+    return {"--" + n.replace("_", "-"): RLConfig.__dataclass_fields__[n].default for n in LEARNER_FIELDS}
+
+
+def flag_settings(cmd: list[str] | str, defaults: dict) -> dict:
+    """The flags of ``defaults`` as ``cmd`` (a command, or run.json's string of one) sets them: a switch is on
+    when present, a value is read as a float; a flag left out keeps its default."""
     tokens = cmd.split() if isinstance(cmd, str) else list(cmd)
     out = {}
-    for name in LEARNER_FIELDS:
-        flag, default = "--" + name.replace("_", "-"), RLConfig.__dataclass_fields__[name].default
+    for flag, default in defaults.items():
         if isinstance(default, bool):
             out[flag] = flag in tokens or default
         else:
             out[flag] = float(tokens[tokens.index(flag) + 1]) if flag in tokens else float(default)
     return out
+
+
+def learner_settings(cmd: list[str] | str) -> dict:
+    """``LEARNER_FIELDS`` as ``cmd`` (a ``vidreward rl`` command) sets them, by flag."""
+    return flag_settings(cmd, learner_defaults())
 
 
 def check_same_learner(evidence: Path, cmd: list[str]) -> None:
@@ -147,14 +161,7 @@ def check_same_learner(evidence: Path, cmd: list[str]) -> None:
     if "vidreward rl" in recorded and "vidreward" in cmd:
         refuse_other_learner(evidence, learner_settings(recorded), learner_settings(cmd))
     elif "sb3_sac.py" in recorded and any(c.endswith("sb3_sac.py") for c in cmd):
-        refuse_other_learner(evidence, sb3_settings(recorded), sb3_settings(cmd))
-
-
-def sb3_settings(cmd: list[str] | str) -> dict:
-    """The settings of ``bench/sb3_sac.py`` a benchmark varies (its defaults where a command leaves them out)."""
-    tokens = cmd.split() if isinstance(cmd, str) else list(cmd)
-    defaults = {"--horizon": 150.0, "--noise-beta": 0.0}
-    return {f: float(tokens[tokens.index(f) + 1]) if f in tokens else d for f, d in defaults.items()}
+        refuse_other_learner(evidence, flag_settings(recorded, SB3_DEFAULTS), flag_settings(cmd, SB3_DEFAULTS))
 
 
 def refuse_other_learner(where: Path, old: dict, new: dict) -> None:
@@ -176,14 +183,17 @@ def oracle_work(root: str, suite: str, task: str, seed: int) -> Path:
 
 def check_same_work(work: Path, cmd: list[str]) -> None:
     """Refuse to copy a finished run of ``work`` (e.g. run by the other suite) that ran under other agent
-    settings than ``cmd``'s, as its config.yaml records them."""
+    settings than ``cmd``'s, as its config.yaml records them (a field it predates ran at its default)."""
     import yaml
 
     config = work / "config.yaml"
     if "vidreward" not in cmd or not config.exists():
         return
-    cfg = yaml.safe_load(config.read_text())
-    old = {f"--{k.replace('_', '-')}": cfg[k] if isinstance(cfg[k], bool) else float(cfg[k]) for k in LEARNER_FIELDS}
+    cfg, defaults = yaml.safe_load(config.read_text()), learner_defaults()
+    old = {}
+    for name, (flag, default) in zip(LEARNER_FIELDS, defaults.items()):
+        value = cfg.get(name, default)
+        old[flag] = bool(value) if isinstance(default, bool) else float(value)
     refuse_other_learner(work, old, learner_settings(cmd))
 
 
@@ -479,8 +489,13 @@ def main(argv: list[str] | None = None) -> None:
                     help="evidence folder under docs/results (default rl, or rl-agent for the agent suite); a benchmark "
                          "with other settings (e.g. --horizon) needs its own, so that its runs never mix with these")  # fmt: skip
     a = ap.parse_args(argv)
-    if a.noise_beta is not None and not 0 <= a.noise_beta <= 2:
-        ap.error(f"--noise-beta must be in [0, 2] (0 white, 1 pink, 2 red noise), got {a.noise_beta}")
+    if a.noise_beta is not None:
+        from vidreward.rl_finetune.sac import check_noise_beta
+
+        try:
+            check_noise_beta(a.noise_beta)
+        except ValueError as e:
+            ap.error(str(e))
     seeds, tasks, all_tasks = [int(s) for s in a.seeds.split(",")], a.tasks.split(","), a.all_tasks.split(",")
     if a.suite == "agent":
         root = DOCS / (a.results or "rl-agent")

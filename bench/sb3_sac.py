@@ -31,6 +31,8 @@ from pink import ColoredNoiseProcess
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 
+from vidreward.rl_finetune.sac import check_noise_beta
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
@@ -122,8 +124,10 @@ def main() -> None:
                    help="colored exploration noise 1/f^beta, as vidreward rl's (0 white, SAC's own; 1 pink)")  # fmt: skip
     p.add_argument("--output", type=Path, required=True)
     a = p.parse_args()
-    if not 0 <= a.noise_beta <= 2:
-        p.error(f"--noise-beta must be in [0, 2] (0 white, 1 pink, 2 red noise), got {a.noise_beta}")
+    try:
+        check_noise_beta(a.noise_beta)
+    except ValueError as e:
+        p.error(str(e))
     import stable_baselines3
     from stable_baselines3 import SAC
     from stable_baselines3.common.vec_env import DummyVecEnv

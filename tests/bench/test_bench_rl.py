@@ -228,6 +228,10 @@ def test_a_finished_work_folder_of_other_agent_settings_is_not_copied(tmp_path, 
     assert not evidence.exists()
     bench_rl.run_one(cmd, work, evidence, "t", a)
     assert bench_rl.read_eval(evidence / "eval.csv")[-1]["success_rate"] == 0.5
+    (work / "config.yaml").write_text(yaml.safe_dump({k: v for k, v in cfg.items() if k != "noise_beta"}))
+    with pytest.raises(SystemExit, match=r"--noise-beta 0.0 -> 1.0"):  # a config from before the field: white
+        bench_rl.run_one(cmd, work, evidence, "t", a)
+    bench_rl.run_one(cmd[:4], work, evidence, "t", a)
 
 
 def test_a_finished_sb3_cell_of_other_exploration_noise_is_refused(tmp_path, bench_rl):

@@ -39,7 +39,7 @@ from vidreward.rl_finetune.expert import expert_frames, goal_image
 from vidreward.rl_finetune.relabel import Relabeller
 from vidreward.rl_finetune.replay import ReplayBuffer
 from vidreward.rl_finetune.rewards import BASELINE_REWARDS, MODEL_REWARDS, RewardFunction, RewardSpec, frozen_reward
-from vidreward.rl_finetune.sac import SACAgent, SACConfig
+from vidreward.rl_finetune.sac import SACAgent, SACConfig, check_noise_beta
 
 log = logging.getLogger(__name__)
 AGENTS = ("sac", "drqv2")
@@ -121,8 +121,7 @@ class RLConfig:
             raise ValueError(f"--init-temperature must be positive and finite, got {self.init_temperature}")
         if self.agent == "drqv2" and self.init_temperature != SACConfig.init_temperature:
             raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
-        if not 0 <= self.noise_beta <= 2:
-            raise ValueError(f"--noise-beta must be in [0, 2] (0 white, 1 pink, 2 red noise), got {self.noise_beta}")
+        check_noise_beta(self.noise_beta)
         if self.agent == "drqv2" and self.noise_beta != SACConfig.noise_beta:
             raise ValueError("--noise-beta is a SAC option (DrQ-v2 explores with scheduled action noise)")
         if self.agent == "drqv2" and self.n_step == 1:

@@ -35,6 +35,12 @@ class SACConfig:
     noise_beta: float = 0.0  # exploration noise's spectrum 1/f^beta: 0 white (SAC's own), 1 pink, 2 red
 
 
+def check_noise_beta(beta: float) -> None:
+    """The exploration noise's exponent, or a ValueError: 0 (white) to 2 (red)."""
+    if not 0 <= beta <= 2:
+        raise ValueError(f"--noise-beta must be in [0, 2] (0 white, 1 pink, 2 red noise), got {beta}")
+
+
 class SACAgent:
     uses_pixels = False
 
