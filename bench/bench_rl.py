@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.util
 import json
 import os
 import subprocess
@@ -126,8 +127,17 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
 LEARNER_FIELDS = ("horizon", "utd", "n_step", "init_temperature", "noise_beta", "critic_layer_norm")
 
 
-# bench/sb3_sac.py's settings a benchmark varies, with its defaults.
-SB3_DEFAULTS = {"--horizon": 150.0, "--noise-beta": 0.0}
+# bench/sb3_sac.py's settings a benchmark varies; their defaults are read from its parser.
+SB3_FIELDS = ("--horizon", "--noise-beta")
+
+
+def sb3_defaults() -> dict:
+    """``SB3_FIELDS`` with bench/sb3_sac.py's argparse defaults (the script is loaded by path, not imported)."""
+    spec = importlib.util.spec_from_file_location("sb3_sac", HERE / "sb3_sac.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    parser = mod.build_parser()
+    return {flag: parser.get_default(flag.lstrip("-").replace("-", "_")) for flag in SB3_FIELDS}
 
 
 def learner_defaults() -> dict:
@@ -161,7 +171,8 @@ def check_same_learner(evidence: Path, cmd: list[str]) -> None:
     if "vidreward rl" in recorded and "vidreward" in cmd:
         refuse_other_learner(evidence, learner_settings(recorded), learner_settings(cmd))
     elif "sb3_sac.py" in recorded and any(c.endswith("sb3_sac.py") for c in cmd):
-        refuse_other_learner(evidence, flag_settings(recorded, SB3_DEFAULTS), flag_settings(cmd, SB3_DEFAULTS))
+        defaults = sb3_defaults()
+        refuse_other_learner(evidence, flag_settings(recorded, defaults), flag_settings(cmd, defaults))
 
 
 def refuse_other_learner(where: Path, old: dict, new: dict) -> None:

@@ -110,7 +110,7 @@ def evaluate(model, env: MetaWorldTask, episodes: int) -> tuple[float, float]:
     return float(np.mean(succ)), float(np.mean(rets))
 
 
-def main() -> None:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser()
     p.add_argument("--task", required=True)
     p.add_argument("--reward", default="oracle", choices=["oracle", "sparse"])
@@ -123,6 +123,11 @@ def main() -> None:
     p.add_argument("--noise-beta", type=float, default=0.0,
                    help="colored exploration noise 1/f^beta, as vidreward rl's (0 white, SAC's own; 1 pink)")  # fmt: skip
     p.add_argument("--output", type=Path, required=True)
+    return p
+
+
+def main() -> None:
+    p = build_parser()
     a = p.parse_args()
     try:
         check_noise_beta(a.noise_beta)

@@ -243,3 +243,13 @@ def test_a_finished_sb3_cell_of_other_exploration_noise_is_refused(tmp_path, ben
     bench_rl.check_same_learner(ev, [*cmd, "--noise-beta", "0.0"])
     with pytest.raises(SystemExit, match=r"--noise-beta 0.0 -> 1.0"):
         bench_rl.check_same_learner(ev, [*cmd, "--noise-beta", "1.0"])
+
+
+def test_an_sb3_flag_left_out_reads_sb3_sacs_own_default(tmp_path, bench_rl, sb3_sac):
+    ev = tmp_path / "a-v3" / "sb3" / "seed0"
+    ev.mkdir(parents=True)
+    (ev / "run.json").write_text(json.dumps({"command": "python bench/sb3_sac.py --task a-v3 --output w"}))
+    horizon = sb3_sac.build_parser().get_default("horizon")
+    bench_rl.check_same_learner(ev, ["python", "bench/sb3_sac.py", "--horizon", str(horizon), "--noise-beta", "0"])
+    with pytest.raises(SystemExit, match=rf"--horizon {float(horizon)} -> {float(horizon + 50)}"):
+        bench_rl.check_same_learner(ev, ["python", "bench/sb3_sac.py", "--horizon", str(horizon + 50)])
