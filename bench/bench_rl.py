@@ -359,6 +359,35 @@ def bands_apart_from(curves: dict, task: str, reward: str, against: str) -> int 
     return first
 
 
+def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against: str) -> list[str]:
+    """summary.md's lines comparing ``reward`` with ``against`` head to head (the issue's "rank2reward at least
+    matches gail") on every task both ran: final IQMs, the mean IQM over the shared evaluations (the area under the
+    curve), whether ``reward``'s final IQM is at least ``against``'s, and ``versus``'s two interval tests."""
+    out = []
+    for task in tasks:
+        if (task, reward) not in curves or (task, against) not in curves:
+            continue
+        (s_a, c_a, _, _), (s_b, c_b, _, _) = curves[(task, reward)], curves[(task, against)]
+        shared = sorted(set(s_a) & set(s_b))
+        if not shared:
+            continue
+        auc_a = float(np.mean([c_a[s_a.index(x)] for x in shared]))
+        auc_b = float(np.mean([c_b[s_b.index(x)] for x in shared]))
+        a, b = rows[(task, reward)], rows[(task, against)]
+        above, apart, _ = versus(curves, rows, task, reward, against)
+        matches = "yes" if a["final_success_iqm"] >= b["final_success_iqm"] else "no"
+        out.append(f"| {task} | {a['final_success_iqm']:.2f} [{a['ci_lo']:.2f}, {a['ci_hi']:.2f}] | "
+                   f"{b['final_success_iqm']:.2f} [{b['ci_lo']:.2f}, {b['ci_hi']:.2f}] | {auc_a:.2f} / {auc_b:.2f} | "
+                   f"{matches} | {above} | {apart} |")  # fmt: skip
+    if not out:
+        return []
+    return ["", f"{reward} against {against} (same tasks, seeds and budget):", "",
+            f"| task | {reward} final IQM [95 % CI] | {against} final IQM [95 % CI] | mean IQM over the evaluations "
+            f"({reward} / {against}) | {reward}'s final IQM at least {against}'s | IQM above {against}'s at every "
+            f"evaluation from the midpoint | final 95 % CIs apart from {against}'s |",
+            "|---|---|---|---|---|---|---|", *out]  # fmt: skip
+
+
 def write_curves(curves: dict, path: Path) -> None:
     """Every IQM curve point with its 95 % band and runs: the numbers behind curves.png."""
     with path.open("w", newline="") as f:
@@ -427,6 +456,7 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
         (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
+    lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     write_curves(curves, root / "curves.csv")
     plot({k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"}, root / "curves.png")

@@ -253,3 +253,27 @@ def test_an_sb3_flag_left_out_reads_sb3_sacs_own_default(tmp_path, bench_rl, sb3
     bench_rl.check_same_learner(ev, ["python", "bench/sb3_sac.py", "--horizon", str(horizon), "--noise-beta", "0"])
     with pytest.raises(SystemExit, match=rf"--horizon {float(horizon)} -> {float(horizon + 50)}"):
         bench_rl.check_same_learner(ev, ["python", "bench/sb3_sac.py", "--horizon", str(horizon + 50)])
+
+
+def test_summary_puts_rank2reward_beside_gail(tmp_path, bench_rl):
+    for seed in range(3):
+        write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0.2])
+        write_run(tmp_path, "a-v3", "gail", seed, [0, 0, 0, 0, 0])
+        write_run(tmp_path, "a-v3", "rank2reward", seed, [0, 0.2, 0.6, 0.8, 1.0])
+        write_run(tmp_path, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])
+        write_run(tmp_path, "b-v3", "gail", seed, [0, 0.5, 0.5, 0.5, 0.5])
+        write_run(tmp_path, "b-v3", "rank2reward", seed, [0, 0, 0, 0.1, 0.1])
+    bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
+    table = (tmp_path / "summary.md").read_text().split("rank2reward against gail")[1]
+    a = next(x for x in table.splitlines() if x.startswith("| a-v3 |"))
+    assert a == "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.00 | yes | yes | above |"
+    b = next(x for x in table.splitlines() if x.startswith("| b-v3 |"))
+    assert "| 0.04 / 0.40 | no | no | below |" in b
+    assert any(x.startswith("| all |") for x in table.splitlines())
+
+
+def test_summary_has_no_rank2reward_table_without_both(tmp_path, bench_rl):
+    write_run(tmp_path, "a-v3", "sparse", 0, [0, 0.2])
+    write_run(tmp_path, "a-v3", "gail", 0, [0, 0.1])
+    bench_rl.summarise(tmp_path)
+    assert "against gail" not in (tmp_path / "summary.md").read_text()
