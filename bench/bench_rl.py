@@ -38,6 +38,7 @@ import csv
 import importlib.util
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -99,8 +100,21 @@ def finished(evidence: Path, steps: int) -> bool:
     return bool(rows) and rows[-1]["step"] >= steps and (evidence / "run.json").exists()
 
 
+# A reward column may name a variant of an online-D reward: ``NAME-holdH`` is ``NAME`` with ``--expert-hold H`` (a
+# share H of D's positives from the expert clips' goal states), e.g. ``rank2reward-hold0.5``; its runs keep a folder of
+# their own beside ``NAME``'s.
+HOLD_VARIANT = re.compile(r"^(rank2reward|gail|airl)-hold([0-9]*\.?[0-9]+)$")
+
+
+def reward_variant(name: str) -> tuple[str, list[str]]:
+    """The ``vidreward rl --reward`` of a reward column and the extra flags of its variant."""
+    m = HOLD_VARIANT.match(name)
+    return (m.group(1), ["--expert-hold", m.group(2)]) if m else (name, [])
+
+
 def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
     """``vidreward rl`` for one run; evaluations only count successes, so only the last one is rendered."""
+    reward, variant = reward_variant(reward)
     cmd = [sys.executable, "-m", "vidreward", "rl", "--task", task, "--reward", reward, "--seed", str(seed),
            "--steps", str(a.steps), "--eval-every", str(a.eval_every), "--eval-episodes", str(a.eval_episodes),
            "--horizon", str(a.horizon), "--utd", str(a.utd), "--log-every", str(a.eval_every), "--output", str(work),
@@ -119,7 +133,7 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
         cmd += ["--reward-model", a.reward_model]
     if reward in ("hold_r", "hold_c", "pixel"):
         cmd.append("--plus-sparse")
-    return cmd
+    return cmd + variant
 
 
 # What our SAC learns under: evidence run under other values is another agent, so a benchmark folder refuses to
@@ -457,6 +471,10 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")
+    for variant in sorted({r for _, r in groups if HOLD_VARIANT.match(r)}):  # each against its plain reward
+        lines += pair_table(curves, by_key, [*tasks, "all"], variant, reward_variant(variant)[0])
+    for hold in sorted({HOLD_VARIANT.match(r).group(2) for _, r in groups if HOLD_VARIANT.match(r)}):
+        lines += pair_table(curves, by_key, [*tasks, "all"], f"rank2reward-hold{hold}", f"gail-hold{hold}")
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     write_curves(curves, root / "curves.csv")
     plot({k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"}, root / "curves.png")
@@ -500,7 +518,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--tasks", default=BENCH_TASKS)
     ap.add_argument("--all-tasks", default=BENCH_TASKS,
                     help="the tasks the `all` rows aggregate (calibration-only tasks stay out)")  # fmt: skip
-    ap.add_argument("--rewards", default="sparse,pixel,hold_r,hold_c,rank2reward,gail,oracle")
+    ap.add_argument("--rewards", default="sparse,pixel,hold_r,hold_c,rank2reward,gail,oracle",
+                    help="reward columns; NAME-holdH (rank2reward, gail, airl) runs NAME with --expert-hold H")  # fmt: skip
     ap.add_argument("--agents", default="vidreward,sb3", help="agent suite: which SACs")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--steps", type=int, default=30000)

@@ -277,3 +277,26 @@ def test_summary_has_no_rank2reward_table_without_both(tmp_path, bench_rl):
     write_run(tmp_path, "a-v3", "gail", 0, [0, 0.1])
     bench_rl.summarise(tmp_path)
     assert "against gail" not in (tmp_path / "summary.md").read_text()
+
+
+def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(tmp_path, bench_rl):
+    from argparse import Namespace
+
+    a = Namespace(steps=1000, eval_every=500, eval_episodes=2, horizon=150, utd=0.5, reward_run="runs/x",
+                  expert_shards="data/shards", n_step=None, critic_layer_norm=False, init_temperature=None,
+                  reward_model=None, noise_beta=None)  # fmt: skip
+    cmd = bench_rl.ours_command("door-close-v3", "rank2reward-hold0.5", 0, a, tmp_path)
+    assert cmd[cmd.index("--reward") + 1] == "rank2reward" and cmd[cmd.index("--expert-hold") + 1] == "0.5"
+    assert "--expert-hold" not in bench_rl.ours_command("door-close-v3", "rank2reward", 0, a, tmp_path)
+    assert bench_rl.reward_variant("hold_r-hold0.5") == ("hold_r-hold0.5", [])  # no D: no variant
+    for seed in range(2):
+        write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0.2])
+        write_run(tmp_path, "a-v3", "rank2reward", seed, [0, 0.2, 0.6, 0.0, 0.0])
+        write_run(tmp_path, "a-v3", "rank2reward-hold0.5", seed, [0, 0.2, 0.6, 0.8, 1.0])
+        write_run(tmp_path, "a-v3", "gail-hold0.5", seed, [0, 0, 0, 0.5, 0.5])
+    bench_rl.summarise(tmp_path, bench_tasks=["a-v3"])
+    md = (tmp_path / "summary.md").read_text()
+    assert "| a-v3 | rank2reward-hold0.5 | 2 |" in md
+    plain = md.split("rank2reward-hold0.5 against rank2reward")[1].split("\n\n")[1]
+    assert "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.16 | yes | no | above |" in plain  # equal at the midpoint
+    assert "rank2reward-hold0.5 against gail-hold0.5" in md and "gail-hold0.5 against gail " not in md

@@ -223,3 +223,16 @@ def test_reward_model_reads_another_model_folder_of_the_run_such_as_an_ensemble(
     with pytest.raises(ValueError, match="for the trained rewards"):
         RLConfig(task="reach-v3", reward="sparse", output=tmp_path / "rl", reward_model="hold_r-ens")
     RLConfig(task="reach-v3", reward="hold_r", output=tmp_path / "rl", reward_run=run, reward_model="hold_r-ens")
+
+
+def test_expert_positives_hold_a_share_of_goal_states():
+    from vidreward.rl_finetune.expert import ExpertPositives
+
+    frames = np.zeros((50, 4, 4, 3), np.uint8)
+    ends = np.full((6, 4, 4, 3), 255, np.uint8)
+    rng = np.random.default_rng(0)
+    assert (ExpertPositives(frames, ends).sample(rng, 64) == 0).all()  # hold 0: clip frames only
+    batch = ExpertPositives(frames, ends, 0.25).sample(rng, 64)
+    assert batch.shape == (64, 4, 4, 3) and int((batch[:, 0, 0, 0] == 255).sum()) == 16
+    with pytest.raises(ValueError, match="expert-hold"):
+        ExpertPositives(frames, ends, 1.0)

@@ -44,6 +44,36 @@ def expert_frames(
     return np.concatenate(clips), clips[goal][-1], np.concatenate([c[-2:] for c in clips])
 
 
+class ExpertPositives:
+    """The online discriminator's positives: expert frames drawn uniformly, except a share ``hold`` of every batch
+    drawn from the clips' goal states (``ends``, each clip's last two frames).
+
+    Video clips end at the task's success; a policy that succeeds stays at its goal for the rest of a fixed-horizon
+    episode, so most of its replay shows the goal reached. Against uniform clip frames (about one goal frame in a clip
+    of 10-60) ``D`` learns that a reached goal is the policy's, and its term pays the policy to stop short. ``hold``
+    stands for the expert resting at its goal after the clip, as a rollout of the whole horizon would show it
+    (the absorbing state of Kostrikov et al.'s DAC). ``hold = 0``: clip frames only."""
+
+    def __init__(self, frames: np.ndarray, ends: np.ndarray, hold: float = 0.0):
+        check_hold(hold)
+        self.frames, self.ends, self.hold = frames, ends, hold
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        k = int(round(n * self.hold))
+        idx = rng.integers(0, len(self.frames), n - k)
+        if not k:
+            return self.frames[idx]
+        return np.concatenate([self.frames[idx], self.ends[rng.integers(0, len(self.ends), k)]])
+
+
+def check_hold(hold: float) -> None:
+    if not (0.0 <= hold < 1.0):
+        raise ValueError(f"--expert-hold is a share of D's positives in [0, 1), got {hold}")
+
+
 def goal_image(path: Path, size: int) -> np.ndarray:
     """A user's goal image file, through the shards' resize + JPEG like every frame the reward sees."""
     import cv2

@@ -35,7 +35,7 @@ from vidreward.rl_finetune.collect import Collector, Transition
 from vidreward.rl_finetune.drqv2 import DrQv2Agent, DrQv2Config
 from vidreward.rl_finetune.envs import EnvSpec, VecEnv
 from vidreward.rl_finetune.evaluation import Evaluator
-from vidreward.rl_finetune.expert import expert_frames, goal_image
+from vidreward.rl_finetune.expert import ExpertPositives, check_hold, expert_frames, goal_image
 from vidreward.rl_finetune.relabel import Relabeller
 from vidreward.rl_finetune.replay import ReplayBuffer
 from vidreward.rl_finetune.rewards import BASELINE_REWARDS, MODEL_REWARDS, RewardFunction, RewardSpec, frozen_reward
@@ -77,6 +77,7 @@ class RLConfig:
     disc_every: int = 50  # env steps between online discriminator updates
     disc_batch: int = 128
     disc_resolution: int = 32  # the online D sees frames downsampled to this size (relabelling cost)
+    expert_hold: float = 0.0  # share of D's positives from the expert clips' goal states (expert.ExpertPositives)
     eval_every: int = 1500  # env steps between evaluations (at episode boundaries)
     eval_episodes: int = 4
     eval_learned_return: bool = True  # render every evaluation to score it with the learned reward (else only the last)
@@ -122,6 +123,13 @@ class RLConfig:
         if self.agent == "drqv2" and self.init_temperature != SACConfig.init_temperature:
             raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
         check_noise_beta(self.noise_beta)
+        check_hold(self.expert_hold)
+        if self.expert_hold and (not RewardSpec(self.reward).uses_disc or self.reward == "vice"):
+            raise ValueError(
+                f"--expert-hold is for the rewards with an online expert-vs-policy D (rank2reward, gail, airl), "
+                f"not {self.reward}"
+                + (" (VICE's positives are the goal states already)" if self.reward == "vice" else "")
+            )
         if self.agent == "drqv2" and self.noise_beta != SACConfig.noise_beta:
             raise ValueError("--noise-beta is a SAC option (DrQ-v2 explores with scheduled action noise)")
         if self.agent == "drqv2" and self.n_step == 1:
@@ -203,7 +211,8 @@ class Workspace:
             if not cfg.expert_shards:
                 raise ValueError(f"--reward {cfg.reward} needs --expert-shards with clips of {cfg.task}")
             frames, goal, ends = expert_frames(cfg.expert_shards, cfg.task, cfg.camera, cfg.size)
-            positives = ends if cfg.reward == "vice" else frames
+            hold = cfg.expert_hold
+            positives = ExpertPositives(ends, ends) if cfg.reward == "vice" else ExpertPositives(frames, ends, hold)
         if cfg.goal_image is not None:
             goal = goal_image(cfg.goal_image, cfg.size)
         return frozen_reward(spec, goal, cfg.size, cfg.reward_run, cfg.device, cfg.reward_model), positives

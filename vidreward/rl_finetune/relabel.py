@@ -40,7 +40,8 @@ class Relabeller:
         return self.reward_fn.total(base, logit)
 
     def update_discriminator(self, rng: np.random.Generator, batch: int) -> dict:
-        """One D step: ``batch`` expert frames (positives) against ``batch`` replay frames (negatives)."""
-        pos = self.positives[rng.integers(0, len(self.positives), batch)]
+        """One D step: ``batch`` expert frames (``positives``, an ``expert.ExpertPositives``) against ``batch``
+        replay frames (negatives)."""
+        pos = self.positives.sample(rng, batch)
         neg = self.replay.next_frame[rng.integers(0, self.replay.size, batch)]
         return self.discriminator.update(pos, neg)
