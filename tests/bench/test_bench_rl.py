@@ -298,5 +298,7 @@ def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(
     md = (tmp_path / "summary.md").read_text()
     assert "| a-v3 | rank2reward-hold0.5 | 2 |" in md
     plain = md.split("rank2reward-hold0.5 against rank2reward")[1].split("\n\n")[1]
-    assert "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.16 | yes | no | above |" in plain  # equal at the midpoint
+    assert (
+        "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.16 | yes | no | above |" in plain
+    )  # equal at the midpoint
     assert "rank2reward-hold0.5 against gail-hold0.5" in md and "gail-hold0.5 against gail " not in md
