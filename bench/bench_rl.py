@@ -101,15 +101,26 @@ def finished(evidence: Path, steps: int) -> bool:
 
 
 # A reward column may name a variant of an online-D reward: ``NAME-holdH`` is ``NAME`` with ``--expert-hold H`` (a
-# share H of D's positives from the expert clips' goal states), e.g. ``rank2reward-hold0.5``; its runs keep a folder of
-# their own beside ``NAME``'s.
-HOLD_VARIANT = re.compile(r"^(rank2reward|gail|airl)-hold([0-9]*\.?[0-9]+)$")
+# share H of D's positives from the expert clips' goal states), ``NAME-gpL`` with ``--disc-grad-penalty L``, both in
+# that order, e.g. ``rank2reward-hold0.5-gp10``; its runs keep a folder of their own beside ``NAME``'s.
+VARIANT = re.compile(r"^(rank2reward|gail|airl)(-hold[0-9]*\.?[0-9]+)?(-gp[0-9]*\.?[0-9]+)?$")
+VARIANT_FLAGS = (("-hold", "--expert-hold"), ("-gp", "--disc-grad-penalty"))
 
 
 def reward_variant(name: str) -> tuple[str, list[str]]:
     """The ``vidreward rl --reward`` of a reward column and the extra flags of its variant."""
-    m = HOLD_VARIANT.match(name)
-    return (m.group(1), ["--expert-hold", m.group(2)]) if m else (name, [])
+    m = VARIANT.match(name)
+    if not m:
+        return name, []
+    flags = []
+    for part, (prefix, flag) in zip(m.groups()[1:], VARIANT_FLAGS):
+        if part:
+            flags += [flag, part.removeprefix(prefix)]
+    return m.group(1), flags
+
+
+def is_variant(name: str) -> bool:
+    return reward_variant(name)[1] != []
 
 
 def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
@@ -471,10 +482,11 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")
-    for variant in sorted({r for _, r in groups if HOLD_VARIANT.match(r)}):  # each against its plain reward
-        lines += pair_table(curves, by_key, [*tasks, "all"], variant, reward_variant(variant)[0])
-    for hold in sorted({HOLD_VARIANT.match(r).group(2) for _, r in groups if HOLD_VARIANT.match(r)}):
-        lines += pair_table(curves, by_key, [*tasks, "all"], f"rank2reward-hold{hold}", f"gail-hold{hold}")
+    for variant in sorted({r for _, r in groups if is_variant(r)}):  # each against its plain reward, and gail's
+        base = reward_variant(variant)[0]
+        lines += pair_table(curves, by_key, [*tasks, "all"], variant, base)
+        if base == "rank2reward":
+            lines += pair_table(curves, by_key, [*tasks, "all"], variant, "gail" + variant.removeprefix(base))
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     write_curves(curves, root / "curves.csv")
     plot({k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"}, root / "curves.png")
@@ -519,7 +531,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--all-tasks", default=BENCH_TASKS,
                     help="the tasks the `all` rows aggregate (calibration-only tasks stay out)")  # fmt: skip
     ap.add_argument("--rewards", default="sparse,pixel,hold_r,hold_c,rank2reward,gail,oracle",
-                    help="reward columns; NAME-holdH (rank2reward, gail, airl) runs NAME with --expert-hold H")  # fmt: skip
+                    help="reward columns; NAME-holdH, NAME-gpL, NAME-holdH-gpL (rank2reward, gail, airl) run NAME "
+                         "with --expert-hold H, --disc-grad-penalty L")  # fmt: skip
     ap.add_argument("--agents", default="vidreward,sb3", help="agent suite: which SACs")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--steps", type=int, default=30000)

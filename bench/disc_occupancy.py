@@ -78,14 +78,15 @@ def rollout(task: str, policy: str, seed: int, horizon: int, camera: str, size: 
         env.close()
 
 
-def train_disc(positives, negatives: np.ndarray, updates: int, batch: int, resolution: int, seed: int):
+def train_disc(positives, negatives: np.ndarray, updates: int, batch: int, resolution: int, seed: int,
+               grad_penalty: float = 0.0):  # fmt: skip
     import torch
 
     from vidreward.rl_finetune.discriminator import OnlineDiscriminator
 
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    disc = OnlineDiscriminator(resolution)
+    disc = OnlineDiscriminator(resolution, grad_penalty=grad_penalty)
     for _ in range(updates):
         disc.update(positives.sample(rng, batch), negatives[rng.integers(0, len(negatives), batch)])
     return disc
@@ -99,10 +100,10 @@ def probe(task: str, a) -> list[dict]:
             for i, p in enumerate(POLICIES)}  # fmt: skip
     negatives = np.concatenate([f for p in POLICIES for f, _ in runs[p]])
     rows = []
-    for hold in a.holds:
+    for hold, gp in [(h, g) for g in a.grad_penalties for h in a.holds]:
         for s in range(a.disc_seeds):
-            disc = train_disc(ExpertPositives(frames, ends, hold), negatives, a.updates, a.batch, a.resolution, s)
-            row = {"task": task, "hold": hold, "disc_seed": s, "expert_clip_logit": float(disc.logit(frames).mean()),
+            disc = train_disc(ExpertPositives(frames, ends, hold), negatives, a.updates, a.batch, a.resolution, s, gp)
+            row = {"task": task, "hold": hold, "grad_penalty": gp, "disc_seed": s, "expert_clip_logit": float(disc.logit(frames).mean()),
                    "expert_goal_logit": float(disc.logit(ends).mean())}  # fmt: skip
             for p in POLICIES:
                 logits = np.stack([disc.logit(f) for f, _ in runs[p]])  # (rollouts, horizon)
@@ -119,20 +120,20 @@ def probe(task: str, a) -> list[dict]:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| task | goal-state share of positives (`--expert-hold`) | D seeds | Eq. 5 D-term return: expert / stall / "
+    head = ("| task | goal-state share of positives (`--expert-hold`) | D gradient penalty | D seeds | Eq. 5 D-term return: expert / stall / "
             "random | GAIL return: expert / stall / random | expert before / after success (mean logit) | "
             "D term prefers stopping short (Eq. 5 / GAIL) |")  # fmt: skip
-    out = [head, "|---|---|---|---|---|---|---|"]
+    out = [head, "|---|---|---|---|---|---|---|---|"]
     for task in dict.fromkeys(r["task"] for r in rows):
-        for hold in dict.fromkeys(r["hold"] for r in rows if r["task"] == task):
-            rs = [r for r in rows if r["task"] == task and r["hold"] == hold]
+        for hold, gp in dict.fromkeys((r["hold"], r["grad_penalty"]) for r in rows if r["task"] == task):
+            rs = [r for r in rows if r["task"] == task and r["hold"] == hold and r["grad_penalty"] == gp]
             m = {k: float(np.mean([r[k] for r in rs])) for k in rs[0] if isinstance(rs[0][k], float)}
             short = [sum(r["stall_return_" + f] > r["expert_return_" + f] for r in rs) for f in ("logit", "gail")]
             out.append(
-                f"| {task} | {hold:g} | {len(rs)} | {m['expert_return_logit']:.0f} / {m['stall_return_logit']:.0f} / "
+                f"| {task} | {hold:g} | {gp:g} | {len(rs)} | {m['expert_return_logit']:.0f} / {m['stall_return_logit']:.0f} / "
                 f"{m['random_return_logit']:.0f} | {m['expert_return_gail']:.0f} / {m['stall_return_gail']:.0f} / "
                 f"{m['random_return_gail']:.0f} | {m['expert_logit_before_success']:.2f} / "
-                f"{m['expert_logit_after_success']:.2f} | {short[0]} / {short[1]} of {len(rs)} |"
+                f"{m.get('expert_logit_after_success', float('nan')):.2f} | {short[0]} / {short[1]} of {len(rs)} |"
             )
     return "\n".join(out) + "\n"
 
@@ -142,6 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--tasks", default="door-close-v3,button-press-v3,coffee-button-v3")
     ap.add_argument("--expert-shards", default="data/shards,data/shards-eval,data/shards-bench")
     ap.add_argument("--holds", default="0,0.5", help="comma-separated goal-state shares of D's positives")
+    ap.add_argument("--grad-penalties", default="0", help="comma-separated D gradient-penalty weights")
     ap.add_argument("--rollouts", type=int, default=6, help="rollouts per policy")
     ap.add_argument("--disc-seeds", type=int, default=3)
     ap.add_argument("--updates", type=int, default=600, help="D updates (vidreward rl: 30k steps / --disc-every 50)")
@@ -159,6 +161,7 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(a.threads)
     a.expert_shards = [Path(p) for p in a.expert_shards.split(",") if p]
     a.holds = [float(h) for h in a.holds.split(",")]
+    a.grad_penalties = [float(g) for g in a.grad_penalties.split(",")]
     t0, rows = time.time(), []
     for task in a.tasks.split(","):
         rows += probe(task, a)

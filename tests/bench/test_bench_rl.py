@@ -289,6 +289,12 @@ def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(
     assert cmd[cmd.index("--reward") + 1] == "rank2reward" and cmd[cmd.index("--expert-hold") + 1] == "0.5"
     assert "--expert-hold" not in bench_rl.ours_command("door-close-v3", "rank2reward", 0, a, tmp_path)
     assert bench_rl.reward_variant("hold_r-hold0.5") == ("hold_r-hold0.5", [])  # no D: no variant
+    assert bench_rl.reward_variant("gail-hold0.5-gp10") == (
+        "gail",
+        ["--expert-hold", "0.5", "--disc-grad-penalty", "10"],
+    )
+    assert bench_rl.reward_variant("gail-gp10") == ("gail", ["--disc-grad-penalty", "10"])
+    assert bench_rl.reward_variant("gail-gp10-hold0.5") == ("gail-gp10-hold0.5", [])  # one order only
     for seed in range(2):
         write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0.2])
         write_run(tmp_path, "a-v3", "rank2reward", seed, [0, 0.2, 0.6, 0.0, 0.0])

@@ -236,3 +236,20 @@ def test_expert_positives_hold_a_share_of_goal_states():
     assert batch.shape == (64, 4, 4, 3) and int((batch[:, 0, 0, 0] == 255).sum()) == 16
     with pytest.raises(ValueError, match="expert-hold"):
         ExpertPositives(frames, ends, 1.0)
+
+
+def test_disc_grad_penalty_keeps_near_images_close_in_logit():
+    """Two sets of images 12 grey levels apart: without the penalty D separates them by a wide logit margin, with
+    WGAN-GP's penalty (weight 10) by a small one: D's score changes slowly between nearby frames."""
+    rng = np.random.default_rng(0)
+    pos = rng.integers(120, 136, (64, 16, 16, 3), dtype=np.uint8)
+    neg = rng.integers(100, 116, (64, 16, 16, 3), dtype=np.uint8)
+    margins = {}
+    for gp in (0.0, 10.0):
+        torch.manual_seed(0)
+        disc = OnlineDiscriminator(resolution=16, grad_penalty=gp)
+        for _ in range(60):
+            metrics = disc.update(pos[:32], neg[:32])
+        assert ("disc/grad_penalty" in metrics) == (gp > 0)
+        margins[gp] = float(disc.logit(pos[32:]).mean() - disc.logit(neg[32:]).mean())
+    assert margins[0.0] > 4.0 and 0.0 < margins[10.0] < margins[0.0] / 4

@@ -146,7 +146,7 @@ def test_resume_refuses_other_settings_and_keeps_the_saved_config(tmp_path, caps
     assert [r["step"] for r in rows(out / "eval.csv")] == ["0", "100", "200"]
 
 
-def test_expert_hold_is_refused_without_an_online_expert_discriminator(tmp_path, capsys):
+def test_expert_hold_and_grad_penalty_are_refused_without_an_online_expert_discriminator(tmp_path, capsys):
     out = str(tmp_path / "o")
     assert main(["rl", *COMMON, "--reward", "oracle", "--expert-hold", "0.5", "--output", out]) == 2
     assert "--expert-hold is for the rewards with an online expert-vs-policy D" in capsys.readouterr().err
@@ -154,4 +154,8 @@ def test_expert_hold_is_refused_without_an_online_expert_discriminator(tmp_path,
     assert "VICE's positives are the goal states already" in capsys.readouterr().err
     assert main(["rl", *COMMON, "--reward", "gail", "--expert-hold", "1", "--output", out]) == 2
     assert "in [0, 1)" in capsys.readouterr().err
+    assert main(["rl", *COMMON, "--reward", "sparse", "--disc-grad-penalty", "10", "--output", out]) == 2
+    assert "--disc-grad-penalty is for the rewards with an online D" in capsys.readouterr().err
+    assert main(["rl", *COMMON, "--reward", "gail", "--disc-grad-penalty", "-1", "--output", out]) == 2
+    assert "finite weight >= 0" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()

@@ -40,6 +40,7 @@ def _rl(p):
         "utd": "gradient updates per env step", "alpha": "Rank2Reward Eq. 5 weight of the D term",
         "init_temperature": "SAC: the entropy temperature before it is tuned",
         "noise_beta": "SAC: exploration noise with spectrum 1/f^beta, drawn per episode (0 white, 1 pink)",
+        "disc_grad_penalty": "WGAN-GP weight on the online D (DAC's regulariser; 0: none)",
         "expert_hold": "share of the online D's positives drawn from the expert clips' goal states (the expert "
                        "resting at its goal after the clip ends)",
     }  # fmt: skip
@@ -64,6 +65,7 @@ def _rl(p):
         "alpha",
         "init_temperature",
         "noise_beta",
+        "disc_grad_penalty",
         "expert_hold",
     ):  # int or float, as the field's default
         p.add_argument("--" + name.replace("_", "-"), type=type(d[name].default), default=d[name].default,

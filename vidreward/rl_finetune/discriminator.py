@@ -3,6 +3,11 @@
 ``D(s)`` tells expert-video frames (positives) from the policy's replay frames (negatives) with binary
 cross-entropy, updated every ``--disc-every`` env steps. VICE uses the same code with only the expert
 clips' goal (last) frames as positives.
+
+``grad_penalty`` (``--disc-grad-penalty``) adds WGAN-GP's penalty ``lambda * (||grad_x logit(x)|| - 1)^2`` on random
+interpolates of the (augmented) expert and policy images, as DAC (Kostrikov et al. 2019) does for adversarial
+imitation and Orsini et al. 2021 recommend: it keeps ``D`` from carving a sharp boundary around the few expert frames,
+so states near them (a policy's goal states that differ from the clips' in the arm's pose) keep a similar score.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from vidreward.nn import adam
 
 
 class OnlineDiscriminator(nn.Module):
-    def __init__(self, resolution: int = 64, lr: float = 3e-4, device: str = "cpu"):
+    def __init__(self, resolution: int = 64, lr: float = 3e-4, device: str = "cpu", grad_penalty: float = 0.0):
         super().__init__()
         cfg = EncoderConfig(
             resolution=resolution, feature_dim=64, channels=16, augment=True, shift_pad=4, color_jitter=0.05
@@ -28,6 +33,7 @@ class OnlineDiscriminator(nn.Module):
         self.device = device
         self.opt = adam(self.parameters(), lr)
         self.updates = 0
+        self.grad_penalty = grad_penalty
 
     def logits(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:
         return self.head(self.enc(self.pre(frames, augment))).squeeze(-1)
@@ -44,11 +50,21 @@ class OnlineDiscriminator(nn.Module):
         self.train()
         x = torch.from_numpy(np.concatenate([expert, policy])).to(self.device)
         y = torch.cat([torch.ones(len(expert)), torch.zeros(len(policy))]).to(self.device)
-        logits = self.logits(x, augment=True)
+        images = self.pre(x, True)
+        logits = self.head(self.enc(images)).squeeze(-1)
         loss = F.binary_cross_entropy_with_logits(logits, y)
+        out = {}
+        if self.grad_penalty > 0:
+            n = min(len(expert), len(policy))
+            mix = torch.rand(n, 1, 1, 1, device=images.device)
+            between = (mix * images[:n] + (1 - mix) * images[len(expert) : len(expert) + n]).requires_grad_(True)
+            (grad,) = torch.autograd.grad(self.head(self.enc(between)).sum(), between, create_graph=True)
+            gp = (grad.flatten(1).norm(dim=1) - 1).pow(2).mean()
+            loss = loss + self.grad_penalty * gp
+            out["disc/grad_penalty"] = gp.item()
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         self.opt.step()
         self.updates += 1
         acc = ((logits > 0).float() == y).float().mean()
-        return {"disc/loss": loss.item(), "disc/acc": acc.item()}
+        return {"disc/loss": loss.item(), "disc/acc": acc.item(), **out}

@@ -77,6 +77,7 @@ class RLConfig:
     disc_every: int = 50  # env steps between online discriminator updates
     disc_batch: int = 128
     disc_resolution: int = 32  # the online D sees frames downsampled to this size (relabelling cost)
+    disc_grad_penalty: float = 0.0  # WGAN-GP weight on the online D (discriminator.OnlineDiscriminator)
     expert_hold: float = 0.0  # share of D's positives from the expert clips' goal states (expert.ExpertPositives)
     eval_every: int = 1500  # env steps between evaluations (at episode boundaries)
     eval_episodes: int = 4
@@ -124,6 +125,10 @@ class RLConfig:
             raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
         check_noise_beta(self.noise_beta)
         check_hold(self.expert_hold)
+        if not (math.isfinite(self.disc_grad_penalty) and self.disc_grad_penalty >= 0):
+            raise ValueError(f"--disc-grad-penalty must be a finite weight >= 0, got {self.disc_grad_penalty}")
+        if self.disc_grad_penalty and not RewardSpec(self.reward).uses_disc:
+            raise ValueError(f"--disc-grad-penalty is for the rewards with an online D, not {self.reward}")
         if self.expert_hold and (not RewardSpec(self.reward).uses_disc or self.reward == "vice"):
             raise ValueError(
                 f"--expert-hold is for the rewards with an online expert-vs-policy D (rank2reward, gail, airl), "
@@ -178,7 +183,8 @@ class Workspace:
         if spec.uses_disc:
             from vidreward.rl_finetune.discriminator import OnlineDiscriminator
 
-            self.discriminator = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device)
+            self.discriminator = OnlineDiscriminator(cfg.disc_resolution, device=cfg.device,
+                                                     grad_penalty=cfg.disc_grad_penalty)  # fmt: skip
         self.env = VecEnv(self._env_spec(), cfg.num_envs)
         if cfg.agent == "sac":
             sac_cfg = SACConfig(critic_layer_norm=cfg.critic_layer_norm, init_temperature=cfg.init_temperature,
