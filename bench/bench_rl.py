@@ -233,6 +233,25 @@ def check_same_work(work: Path, cmd: list[str]) -> None:
     refuse_other_learner(work, old, learner_settings(cmd))
 
 
+def reward_models(cmd: list[str]) -> dict | None:
+    """The frozen model a ``vidreward rl`` command reads: its folder and the first 12 hex digits of the SHA-256 of its
+    ``best.pt``, so runs of two trainings of the same folder name are told apart (None: no trained model read)."""
+    import hashlib
+
+    if "--reward-run" not in cmd:
+        return None
+    from vidreward.rl_finetune.rewards import MODEL_REWARDS
+
+    reward = cmd[cmd.index("--reward") + 1]
+    if reward not in MODEL_REWARDS:
+        return None
+    folder = cmd[cmd.index("--reward-model") + 1] if "--reward-model" in cmd else MODEL_REWARDS[reward]
+    path = REPO / cmd[cmd.index("--reward-run") + 1] / folder
+    best = path / "best.pt"
+    digest = hashlib.sha256(best.read_bytes()).hexdigest()[:12] if best.exists() else None
+    return {"folder": str(path.relative_to(REPO)) if path.is_relative_to(REPO) else str(path), "best_pt_sha256": digest}
+
+
 def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     """Run (or resume) one run in ``work``; copy its eval.csv into ``evidence`` with run.json."""
     # A run stopped before its first checkpoint leaves eval.csv alone: `--resume` then starts it afresh (without
@@ -240,7 +259,7 @@ def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     started = (work / "checkpoint.pt").exists() or (work / "eval.csv").exists()
     if started and "--resume" not in cmd and "vidreward" in cmd:
         cmd = [*cmd, "--resume"]
-    t0, vers = time.time(), versions()  # the code the run starts with
+    t0, vers, models = time.time(), versions(), reward_models(cmd)  # the code and model the run starts with
     done = read_eval(work / "eval.csv")
     if (work / "summary.json").exists() and done and done[-1]["step"] >= a.steps:  # run by the other suite
         check_same_work(work, cmd)
@@ -270,6 +289,8 @@ def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     cmd_shown[0] = ".venv/bin/python" if cmd_shown[0] == sys.executable else cmd_shown[0]
     meta = {"command": " ".join(cmd_shown), "versions": vers, "wall_s_this_sitting": round(time.time() - t0, 1),
             "steps_per_s": sps, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}  # fmt: skip
+    if models is not None:
+        meta["reward_model"] = models
     (evidence / "run.json").write_text(json.dumps(meta, indent=1) + "\n")
     if a.commit:
         commit([evidence], f"bench-rl: {label}")

@@ -308,3 +308,21 @@ def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(
         "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.16 | yes | no | above |" in plain
     )  # equal at the midpoint
     assert "rank2reward-hold0.5 against gail-hold0.5" in md and "gail-hold0.5 against gail " not in md
+
+
+def test_run_json_names_the_frozen_model_a_run_read(tmp_path, bench_rl, monkeypatch):
+    monkeypatch.setattr(bench_rl, "REPO", tmp_path)
+    (tmp_path / "runs/x/ranking").mkdir(parents=True)
+    (tmp_path / "runs/x/ranking/best.pt").write_bytes(b"weights")
+    cmd = ["python", "-m", "vidreward", "rl", "--reward", "rank2reward", "--reward-run", "runs/x"]
+    import hashlib
+
+    assert bench_rl.reward_models(cmd) == {
+        "folder": "runs/x/ranking",
+        "best_pt_sha256": hashlib.sha256(b"weights").hexdigest()[:12],
+    }
+    assert (
+        bench_rl.reward_models(["python", "-m", "vidreward", "rl", "--reward", "gail", "--reward-run", "runs/x"])
+        is None
+    )
+    assert bench_rl.reward_models(["python", "-m", "vidreward", "rl", "--reward", "sparse"]) is None
