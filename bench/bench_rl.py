@@ -100,6 +100,8 @@ def finished(evidence: Path, steps: int) -> bool:
     return bool(rows) and rows[-1]["step"] >= steps and (evidence / "run.json").exists()
 
 
+BENCH_REWARDS = "sparse,pixel,hold_r,hold_c,rank2reward,rank2reward-hold0.5-gp10,gail,gail-hold0.5-gp10,oracle"
+
 # A reward column may name a variant of an online-D reward: ``NAME-holdH`` is ``NAME`` with ``--expert-hold H`` (a
 # share H of D's positives from the expert clips' goal states), ``NAME-gpL`` with ``--disc-grad-penalty L``, both in
 # that order, e.g. ``rank2reward-hold0.5-gp10``; its runs keep a folder of their own beside ``NAME``'s.
@@ -510,7 +512,8 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
             lines += pair_table(curves, by_key, [*tasks, "all"], variant, "gail" + variant.removeprefix(base))
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     write_curves(curves, root / "curves.csv")
-    plot({k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"}, root / "curves.png")
+    # the benchmark tasks' curves; a folder that ran none of them (e.g. a study on one task) plots what it ran
+    plot({k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"} or curves, root / "curves.png")
     return out
 
 
@@ -551,7 +554,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--tasks", default=BENCH_TASKS)
     ap.add_argument("--all-tasks", default=BENCH_TASKS,
                     help="the tasks the `all` rows aggregate (calibration-only tasks stay out)")  # fmt: skip
-    ap.add_argument("--rewards", default="sparse,pixel,hold_r,hold_c,rank2reward,gail,oracle",
+    ap.add_argument("--rewards", default=BENCH_REWARDS,
                     help="reward columns; NAME-holdH, NAME-gpL, NAME-holdH-gpL (rank2reward, gail, airl) run NAME "
                          "with --expert-hold H, --disc-grad-penalty L")  # fmt: skip
     ap.add_argument("--agents", default="vidreward,sb3", help="agent suite: which SACs")

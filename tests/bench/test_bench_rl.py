@@ -326,3 +326,10 @@ def test_run_json_names_the_frozen_model_a_run_read(tmp_path, bench_rl, monkeypa
         is None
     )
     assert bench_rl.reward_models(["python", "-m", "vidreward", "rl", "--reward", "sparse"]) is None
+
+
+def test_a_folder_without_the_benchmark_tasks_still_gets_its_plot(tmp_path, bench_rl):
+    write_run(tmp_path, "door-close-v3", "rank2reward", 0, [0, 0.3, 0, 0, 0])
+    bench_rl.summarise(tmp_path, bench_tasks=["drawer-close-v3", "faucet-close-v3"])
+    assert (tmp_path / "curves.png").stat().st_size > 0
+    assert "| door-close-v3 | rank2reward | 1 |" in (tmp_path / "summary.md").read_text()
