@@ -429,7 +429,7 @@ def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against:
                    f"{matches} | {above} | {apart} |")  # fmt: skip
     if not out:
         return []
-    return ["", f"{reward} against {against} (same tasks, seeds and budget):", "",
+    return ["", f"{reward} against {against} (the tasks both ran, the same budget; seeds as run, see the seeds column above):", "",
             f"| task | {reward} final IQM [95 % CI] | {against} final IQM [95 % CI] | mean IQM over the evaluations "
             f"({reward} / {against}) | {reward}'s final IQM at least {against}'s | IQM above {against}'s at every "
             f"evaluation from the midpoint | final 95 % CIs apart from {against}'s |",
