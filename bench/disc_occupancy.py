@@ -10,7 +10,8 @@ of updates over a 30k-step run) on a task's expert clips against a replay of thr
 like the RL env renders (camera, 128 px, resize + JPEG to 64 px):
 
 - ``expert``: Meta-World's scripted expert at full speed for the whole horizon (it reaches the goal and stays);
-- ``stall``: the same expert for half of the steps it needs to succeed, then still (zero actions: the arm stays);
+- ``stall``: the same expert for half of the steps it needs to succeed, then zero actions (the arm coasts to a stop;
+  it never succeeds);
 - ``random``: uniform random actions.
 
 Then it scores every rollout with the trained ``D``: the per-step D term of Eq. 5 (``logit``) and of GAIL

@@ -21,6 +21,11 @@ def bench_rl():
 
 
 @pytest.fixture(scope="module")
+def occupancy():
+    return load_script("disc_occupancy")
+
+
+@pytest.fixture(scope="module")
 def sb3_sac():
     return load_script("sb3_sac")
 
