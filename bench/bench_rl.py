@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import importlib.util
 import json
 import os
@@ -125,6 +126,18 @@ def is_variant(name: str) -> bool:
     return reward_variant(name)[1] != []
 
 
+def check_variant(name: str) -> None:
+    """A variant's values, or a ValueError (``vidreward rl``'s own checks, before any run starts)."""
+    from vidreward.rl_finetune.discriminator import check_grad_penalty
+    from vidreward.rl_finetune.expert import check_hold
+
+    m = VARIANT.match(name)
+    if m and m.group(2):
+        check_hold(float(m.group(2).removeprefix("-hold")))
+    if m and m.group(3):
+        check_grad_penalty(float(m.group(3).removeprefix("-gp")))
+
+
 def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
     """``vidreward rl`` for one run; evaluations only count successes, so only the last one is rendered."""
     reward, variant = reward_variant(reward)
@@ -158,6 +171,7 @@ LEARNER_FIELDS = ("horizon", "utd", "n_step", "init_temperature", "noise_beta", 
 SB3_FIELDS = ("--horizon", "--noise-beta")
 
 
+@functools.cache
 def sb3_defaults() -> dict:
     """``SB3_FIELDS`` with bench/sb3_sac.py's argparse defaults (the script is loaded by path, not imported)."""
     spec = importlib.util.spec_from_file_location("sb3_sac", HERE / "sb3_sac.py")
@@ -593,6 +607,11 @@ def main(argv: list[str] | None = None) -> None:
             check_noise_beta(a.noise_beta)
         except ValueError as e:
             ap.error(str(e))
+    for name in a.rewards.split(",") if a.suite == "rewards" else []:
+        try:
+            check_variant(name)
+        except ValueError as e:
+            ap.error(f"--rewards {name}: {e}")
     seeds, tasks, all_tasks = [int(s) for s in a.seeds.split(",")], a.tasks.split(","), a.all_tasks.split(",")
     if a.suite == "agent":
         root = DOCS / (a.results or "rl-agent")

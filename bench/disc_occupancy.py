@@ -163,6 +163,16 @@ def main(argv: list[str] | None = None) -> None:
     a.expert_shards = [Path(p) for p in a.expert_shards.split(",") if p]
     a.holds = [float(h) for h in a.holds.split(",")]
     a.grad_penalties = [float(g) for g in a.grad_penalties.split(",")]
+    from vidreward.rl_finetune.discriminator import check_grad_penalty
+    from vidreward.rl_finetune.expert import check_hold
+
+    try:  # before minutes of rendering, not after
+        for hold in a.holds:
+            check_hold(hold)
+        for gp in a.grad_penalties:
+            check_grad_penalty(gp)
+    except ValueError as e:
+        ap.error(str(e))
     t0, rows = time.time(), []
     for task in a.tasks.split(","):
         rows += probe(task, a)

@@ -333,3 +333,12 @@ def test_a_folder_without_the_benchmark_tasks_still_gets_its_plot(tmp_path, benc
     bench_rl.summarise(tmp_path, bench_tasks=["drawer-close-v3", "faucet-close-v3"])
     assert (tmp_path / "curves.png").stat().st_size > 0
     assert "| door-close-v3 | rank2reward | 1 |" in (tmp_path / "summary.md").read_text()
+
+
+def test_a_variant_of_out_of_range_values_is_refused_before_any_run(tmp_path, bench_rl, monkeypatch, capsys):
+    monkeypatch.setattr(bench_rl, "DOCS", tmp_path)
+    monkeypatch.setattr(bench_rl, "run_one", lambda *a, **k: pytest.fail("a run started"))
+    with pytest.raises(SystemExit):
+        bench_rl.main(["rewards", "--tasks", "reach-v3", "--rewards", "sparse,gail-hold1.5"])
+    assert "--rewards gail-hold1.5: --expert-hold is a share of D's positives in [0, 1)" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())

@@ -26,3 +26,15 @@ def test_the_table_counts_the_d_seeds_that_prefer_stopping_short(occupancy):
     ]  # fmt: skip
     line = occupancy.table(rows).splitlines()[2]
     assert line.startswith("| t-v3 | 0 | 0 | 2 | -2 / -2 / -5 | 3 / 3 / 1 |") and line.endswith("| 1 / 1 of 2 |")
+
+
+def test_an_out_of_range_share_is_refused_before_any_rendering(occupancy, monkeypatch, capsys):
+    import pytest
+
+    monkeypatch.setattr(occupancy, "probe", lambda *a, **k: pytest.fail("the probe started"))
+    with pytest.raises(SystemExit):
+        occupancy.main(["--tasks", "door-close-v3", "--holds", "0,1.5"])
+    assert "--expert-hold is a share of D's positives in [0, 1), got 1.5" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        occupancy.main(["--tasks", "door-close-v3", "--grad-penalties", "-1"])
+    assert "--disc-grad-penalty must be a finite weight >= 0" in capsys.readouterr().err

@@ -12,6 +12,8 @@ so states near them (a policy's goal states that differ from the clips' in the a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -19,6 +21,12 @@ from torch import nn
 
 from vidreward.models.encoder import ConvEncoder, EncoderConfig, Preprocess
 from vidreward.nn import adam
+
+
+def check_grad_penalty(weight: float) -> None:
+    """The gradient penalty's weight, or a ValueError: finite and >= 0 (0: none)."""
+    if not (math.isfinite(weight) and weight >= 0):
+        raise ValueError(f"--disc-grad-penalty must be a finite weight >= 0, got {weight}")
 
 
 class OnlineDiscriminator(nn.Module):
@@ -33,10 +41,15 @@ class OnlineDiscriminator(nn.Module):
         self.device = device
         self.opt = adam(self.parameters(), lr)
         self.updates = 0
+        check_grad_penalty(grad_penalty)
         self.grad_penalty = grad_penalty
 
     def logits(self, frames: torch.Tensor, augment: bool = False) -> torch.Tensor:
-        return self.head(self.enc(self.pre(frames, augment))).squeeze(-1)
+        return self.score(self.pre(frames, augment))
+
+    def score(self, images: torch.Tensor) -> torch.Tensor:
+        """Logits of preprocessed ``(B, 3, S, S)`` images."""
+        return self.head(self.enc(images)).squeeze(-1)
 
     @torch.no_grad()
     def logit(self, frames: np.ndarray) -> np.ndarray:
@@ -51,14 +64,14 @@ class OnlineDiscriminator(nn.Module):
         x = torch.from_numpy(np.concatenate([expert, policy])).to(self.device)
         y = torch.cat([torch.ones(len(expert)), torch.zeros(len(policy))]).to(self.device)
         images = self.pre(x, True)
-        logits = self.head(self.enc(images)).squeeze(-1)
+        logits = self.score(images)
         loss = F.binary_cross_entropy_with_logits(logits, y)
         out = {}
         if self.grad_penalty > 0:
             n = min(len(expert), len(policy))
             mix = torch.rand(n, 1, 1, 1, device=images.device)
             between = (mix * images[:n] + (1 - mix) * images[len(expert) : len(expert) + n]).requires_grad_(True)
-            (grad,) = torch.autograd.grad(self.head(self.enc(between)).sum(), between, create_graph=True)
+            (grad,) = torch.autograd.grad(self.score(between).sum(), between, create_graph=True)
             gp = (grad.flatten(1).norm(dim=1) - 1).pow(2).mean()
             loss = loss + self.grad_penalty * gp
             out["disc/grad_penalty"] = gp.item()

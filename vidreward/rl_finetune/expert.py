@@ -58,9 +58,6 @@ class ExpertPositives:
         check_hold(hold)
         self.frames, self.ends, self.hold = frames, ends, hold
 
-    def __len__(self) -> int:
-        return len(self.frames)
-
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         k = int(round(n * self.hold))
         idx = rng.integers(0, len(self.frames), n - k)

@@ -32,6 +32,7 @@ from tqdm import tqdm
 
 from vidreward.csvlog import CSVLog
 from vidreward.rl_finetune.collect import Collector, Transition
+from vidreward.rl_finetune.discriminator import check_grad_penalty
 from vidreward.rl_finetune.drqv2 import DrQv2Agent, DrQv2Config
 from vidreward.rl_finetune.envs import EnvSpec, VecEnv
 from vidreward.rl_finetune.evaluation import Evaluator
@@ -125,11 +126,11 @@ class RLConfig:
             raise ValueError("--init-temperature is a SAC option (DrQ-v2 explores with scheduled action noise)")
         check_noise_beta(self.noise_beta)
         check_hold(self.expert_hold)
-        if not (math.isfinite(self.disc_grad_penalty) and self.disc_grad_penalty >= 0):
-            raise ValueError(f"--disc-grad-penalty must be a finite weight >= 0, got {self.disc_grad_penalty}")
-        if self.disc_grad_penalty and not RewardSpec(self.reward).uses_disc:
+        check_grad_penalty(self.disc_grad_penalty)
+        uses_disc = RewardSpec(self.reward).uses_disc
+        if self.disc_grad_penalty and not uses_disc:
             raise ValueError(f"--disc-grad-penalty is for the rewards with an online D, not {self.reward}")
-        if self.expert_hold and (not RewardSpec(self.reward).uses_disc or self.reward == "vice"):
+        if self.expert_hold and (not uses_disc or self.reward == "vice"):
             raise ValueError(
                 f"--expert-hold is for the rewards with an online expert-vs-policy D (rank2reward, gail, airl), "
                 f"not {self.reward}"
