@@ -104,10 +104,11 @@ def finished(evidence: Path, steps: int) -> bool:
 BENCH_REWARDS = "sparse,pixel,hold_r,hold_c,rank2reward,rank2reward-hold0.5-gp10,gail,gail-hold0.5-gp10,oracle"
 
 # A reward column may name a variant of an online-D reward: ``NAME-holdH`` is ``NAME`` with ``--expert-hold H`` (a
-# share H of D's positives from the expert clips' goal states), ``NAME-gpL`` with ``--disc-grad-penalty L``, both in
-# that order, e.g. ``rank2reward-hold0.5-gp10``; its runs keep a folder of their own beside ``NAME``'s.
-VARIANT = re.compile(r"^(rank2reward|gail|airl)(-hold[0-9]*\.?[0-9]+)?(-gp[0-9]*\.?[0-9]+)?$")
-VARIANT_FLAGS = (("-hold", "--expert-hold"), ("-gp", "--disc-grad-penalty"))
+# share H of D's positives from the expert clips' goal states), ``NAME-gpL`` with ``--disc-grad-penalty L``,
+# ``NAME-sparse`` with ``--plus-sparse`` (the success reward added, HOLD's setting), in that order, e.g.
+# ``gail-hold0.5-gp10-sparse``; its runs keep a folder of their own beside ``NAME``'s.
+VARIANT = re.compile(r"^(rank2reward|gail|airl)(-hold[0-9]*\.?[0-9]+)?(-gp[0-9]*\.?[0-9]+)?(-sparse)?$")
+VARIANT_FLAGS = (("-hold", "--expert-hold"), ("-gp", "--disc-grad-penalty"), ("-sparse", "--plus-sparse"))
 
 
 def reward_variant(name: str) -> tuple[str, list[str]]:
@@ -118,8 +119,17 @@ def reward_variant(name: str) -> tuple[str, list[str]]:
     flags = []
     for part, (prefix, flag) in zip(m.groups()[1:], VARIANT_FLAGS):
         if part:
-            flags += [flag, part.removeprefix(prefix)]
+            value = part.removeprefix(prefix)
+            flags += [flag, value] if value else [flag]
     return m.group(1), flags
+
+
+def variant_parent(name: str) -> str:
+    """What a variant is set beside in summary.md: a ``-sparse`` variant beside the same variant without the success
+    reward, any other beside its plain reward."""
+    if name.endswith("-sparse"):
+        return name.removesuffix("-sparse")
+    return reward_variant(name)[0]
 
 
 def is_variant(name: str) -> bool:
@@ -519,9 +529,9 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")
-    for variant in sorted({r for _, r in groups if is_variant(r)}):  # each against its plain reward, and gail's
+    for variant in sorted({r for _, r in groups if is_variant(r)}):  # each against its parent, and gail's
         base = reward_variant(variant)[0]
-        lines += pair_table(curves, by_key, [*tasks, "all"], variant, base)
+        lines += pair_table(curves, by_key, [*tasks, "all"], variant, variant_parent(variant))
         if base == "rank2reward":
             lines += pair_table(curves, by_key, [*tasks, "all"], variant, "gail" + variant.removeprefix(base))
     (root / "summary.md").write_text("\n".join(lines) + "\n")

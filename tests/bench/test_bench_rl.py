@@ -295,11 +295,21 @@ def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(
     )
     assert bench_rl.reward_variant("gail-gp10") == ("gail", ["--disc-grad-penalty", "10"])
     assert bench_rl.reward_variant("gail-gp10-hold0.5") == ("gail-gp10-hold0.5", [])  # one order only
+    assert bench_rl.reward_variant("gail-hold0.5-gp10-sparse") == (
+        "gail",
+        ["--expert-hold", "0.5", "--disc-grad-penalty", "10", "--plus-sparse"],
+    )
+    cmd = bench_rl.ours_command("door-close-v3", "gail-sparse", 0, a, tmp_path)
+    assert cmd[cmd.index("--reward") + 1] == "gail" and cmd.count("--plus-sparse") == 1
+    assert bench_rl.reward_variant("gail-sparse-gp10") == ("gail-sparse-gp10", [])  # -sparse comes last
+    assert bench_rl.variant_parent("gail-hold0.5-gp10-sparse") == "gail-hold0.5-gp10"
+    assert bench_rl.variant_parent("gail-hold0.5-gp10") == "gail"
     for seed in range(2):
         write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0.2])
         write_run(tmp_path, "a-v3", "rank2reward", seed, [0, 0.2, 0.6, 0.0, 0.0])
         write_run(tmp_path, "a-v3", "rank2reward-hold0.5", seed, [0, 0.2, 0.6, 0.8, 1.0])
         write_run(tmp_path, "a-v3", "gail-hold0.5", seed, [0, 0, 0, 0.5, 0.5])
+        write_run(tmp_path, "a-v3", "gail-hold0.5-sparse", seed, [0, 0, 0.5, 0.5, 1.0])
     bench_rl.summarise(tmp_path, bench_tasks=["a-v3"])
     md = (tmp_path / "summary.md").read_text()
     assert "| a-v3 | rank2reward-hold0.5 | 2 |" in md
@@ -307,7 +317,12 @@ def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(
     assert (
         "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.16 | yes | no | above |" in plain
     )  # equal at the midpoint
-    assert "rank2reward-hold0.5 against gail-hold0.5" in md and "gail-hold0.5 against gail " not in md
+    assert "rank2reward-hold0.5 against gail-hold0.5 " in md and "gail-hold0.5 against gail " not in md
+    with_sparse = md.split("gail-hold0.5-sparse against gail-hold0.5 ")[1].split("\n\n")[1]
+    assert (
+        "| a-v3 | 1.00 [1.00, 1.00] | 0.50 [0.50, 0.50] | 0.40 / 0.20 | yes | no | above |" in with_sparse
+    )  # equal at 4
+    assert "gail-hold0.5-sparse against gail " not in md
 
 
 def test_run_json_names_the_frozen_model_a_run_read(tmp_path, bench_rl, monkeypatch):

@@ -26,6 +26,20 @@ def test_sparse_and_oracle():
     assert RewardFunction(RewardSpec("oracle")).base(frames_of([0, 0]), env, succ).tolist() == [3.0, 1.5]
 
 
+def test_plus_sparse_reaches_the_online_d_rewards_and_is_refused_without_a_learned_reward():
+    succ = np.array([True, False])
+    for name in ("gail", "airl", "vice"):
+        fn = RewardFunction(RewardSpec(name, plus_sparse=True))
+        base = fn.base(frames_of([0, 0]), np.zeros(2), succ)
+        assert base.tolist() == [1.0, 0.0]
+        plain = RewardFunction(RewardSpec(name)).total(np.zeros(2), np.array([0.5, 0.5]))
+        np.testing.assert_allclose(fn.total(base, np.array([0.5, 0.5])), plain + [1.0, 0.0])
+    assert RewardFunction(RewardSpec("gail")).base(frames_of([0, 0]), np.zeros(2), succ).tolist() == [0.0, 0.0]
+    for name in ("sparse", "oracle"):
+        with pytest.raises(ValueError, match=f"--reward {name} has none"):
+            RewardSpec(name, plus_sparse=True)
+
+
 def test_hold_calibration_and_plus_sparse():
     goal = np.full((8, 8, 3), 200, np.uint8)
     fn = RewardFunction(RewardSpec("hold_r", plus_sparse=True), FakeHold(), goal)

@@ -8,7 +8,8 @@ current online ``D`` when a batch is sampled (``relabel``), because ``D`` keeps 
 - ``ranking``: ``log p_RF(s', g)`` (goal-free ``u(s')`` when the model has no goal input).
 - ``rank2reward``: Rank2Reward Eq. 5, ``log p_RF(s') + alpha * (log D(s') - log(1 - D(s')))``.
 - ``hold_r``, ``hold_c``: HOLD Eq. 4, ``-max(0, d(s', g) - d(g, g)) / T``, ``T`` calibrated so initial
-  frames score about -1/3; ``plus_sparse`` adds the sparse reward (the HOLD paper's setting).
+  frames score about -1/3; ``plus_sparse`` adds the sparse reward (the HOLD paper's setting) to any learned
+  reward, the online-D rewards included (their base is then the success flag).
 - ``pixel``: the baseline distance in the same form, ``-||s' - g|| / T`` (RMS over pixels), ``T`` calibrated alike;
   ``random_encoder``: likewise in the features of a randomly initialised conv encoder (``vidreward.eval.baselines``).
 - ``gail``: ``-log(1 - D(s'))``; ``airl``: ``log D - log(1 - D)``; ``vice``: ``log D(s')`` with ``D``
@@ -43,6 +44,10 @@ class RewardSpec:
     def __post_init__(self) -> None:
         if self.name not in REWARDS:
             raise ValueError(f"unknown --reward {self.name!r}; choose from {', '.join(REWARDS)}")
+        if self.plus_sparse and self.name in ("sparse", "oracle"):
+            raise ValueError(
+                f"--plus-sparse adds the success reward to a learned reward; --reward {self.name} has none"
+            )
 
     @property
     def uses_disc(self) -> bool:
@@ -102,7 +107,8 @@ class RewardFunction:
             if self.spec.plus_sparse:
                 r = r + success.astype(np.float32)
             return r.astype(np.float32)
-        return np.zeros(len(frames), np.float32)  # gail / airl / vice: all in the D term
+        # gail / airl / vice: the rest is the D term, added at sampling
+        return success.astype(np.float32) if self.spec.plus_sparse else np.zeros(len(frames), np.float32)
 
     def _raw(self, frames: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """The frozen reward's own score, before HOLD's ``T`` and the sparse term."""
