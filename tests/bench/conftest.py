@@ -56,3 +56,8 @@ def perturbed():
 @pytest.fixture(scope="module")
 def sweep():
     return load_script("view_sweep")
+
+
+@pytest.fixture(scope="module")
+def replay_rewards():
+    return load_script("replay_rewards")

@@ -1,0 +1,165 @@
+"""What did a finished RL run's reward pay for? Its replay, window by window, scored as its relabelling scores it.
+
+A ``vidreward rl`` run folder keeps every transition it collected (``replay.npz``: frames, the stored base reward,
+the success flag, Meta-World's dense reward) and, for rewards with an online discriminator, ``D``'s last weights
+(``checkpoint.pt``). This script scores every replay frame with that ``D`` in the run's own reward form
+(``RewardFunction.total``: the stored base plus the D term, exactly what ``Relabeller.rewards`` gives a sampled
+batch) and reports, per window of collection steps, the mean reward on frames where the task is done (``success``)
+and where it is not, and their gap. A reward whose gap is near zero, or negative, does not pay the policy for the
+task; a gap that shrinks while the policy's success falls points at the reward, not the learner.
+
+The D term is that of the **last** D (the checkpoint keeps no earlier one), so early windows are scored by a D that
+had seen later data than the policy trained on then; the base term is the run's own, stored at collection.
+
+    .venv/bin/python bench/replay_rewards.py bench/results/rl-work/rl-pink/coffee-button-v3/gail-hold0.5-gp10/seed0 \\
+        bench/results/rl-work/rl-pink/door-close-v3/gail-hold0.5-gp10/seed0 --output docs/results/replay-rewards
+
+Writes ``OUTPUT/windows.csv`` (one row per run and window) and ``OUTPUT/windows.md`` (one table per run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+FIELDS = ("run", "task", "reward", "window_start", "window_end", "frames", "success_share", "success_episodes",
+          "episodes", "base_success", "base_failure", "d_term_success", "d_term_failure", "reward_success",
+          "reward_failure", "reward_gap", "dense_success", "dense_failure")  # fmt: skip
+
+
+def load_run(folder: Path):
+    """The run's settings, replay arrays and its reward function (with its last D where the reward has one)."""
+    import torch
+    import yaml
+
+    from vidreward.rl_finetune.discriminator import OnlineDiscriminator
+    from vidreward.rl_finetune.rewards import RewardSpec
+
+    for name in ("config.yaml", "replay.npz"):
+        if not (folder / name).exists():
+            raise FileNotFoundError(f"{folder}: no {name}; give the output folder of a vidreward rl run")
+    cfg = yaml.safe_load((folder / "config.yaml").read_text())
+    replay = dict(np.load(folder / "replay.npz"))
+    spec = RewardSpec(cfg["reward"], cfg.get("alpha", 0.5), cfg.get("plus_sparse", False))
+    disc = None
+    if spec.uses_disc:
+        if not (folder / "checkpoint.pt").exists():
+            raise FileNotFoundError(
+                f"{folder}: --reward {spec.name} has an online D but the run keeps no checkpoint.pt"
+            )
+        state = torch.load(folder / "checkpoint.pt", map_location="cpu", weights_only=False)
+        disc = OnlineDiscriminator(cfg["disc_resolution"], grad_penalty=cfg.get("disc_grad_penalty", 0.0))
+        disc.load_state_dict(state["disc"])
+    return cfg, replay, spec, disc
+
+
+def d_logits(disc, frames: np.ndarray, batch: int = 512) -> np.ndarray:
+    return np.concatenate([disc.logit(frames[i : i + batch]) for i in range(0, len(frames), batch)])
+
+
+def mean_or_nan(x: np.ndarray) -> float:
+    return float(x.mean()) if len(x) else float("nan")
+
+
+def windows(cfg: dict, replay: dict, spec, disc, window: int) -> list[dict]:
+    """One row per ``window`` collection steps of the replay (transitions are stored in collection order)."""
+    from vidreward.rl_finetune.rewards import DISC_FORMS
+
+    fn = totals_only(spec)
+    base, succ, dense, episode = replay["base"], replay["success"], replay["env_reward"], replay["episode"]
+    if disc is not None:
+        logit = d_logits(disc, replay["next_frame"])
+        term = DISC_FORMS[spec.name](logit) * (spec.alpha if spec.name == "rank2reward" else 1.0)
+        total = fn.total(base, logit)
+    else:
+        term, total = np.zeros_like(base), base
+    rows = []
+    for lo in range(0, len(base), window):
+        s = slice(lo, min(lo + window, len(base)))
+        ok, eps = succ[s], episode[s]
+        done_eps = set(eps[ok].tolist())
+        rows.append({
+            "task": cfg["task"], "reward": spec.name, "window_start": lo, "window_end": s.stop, "frames": s.stop - lo,
+            "success_share": float(ok.mean()), "success_episodes": len(done_eps), "episodes": len(set(eps.tolist())),
+            "base_success": mean_or_nan(base[s][ok]), "base_failure": mean_or_nan(base[s][~ok]),
+            "d_term_success": mean_or_nan(term[s][ok]), "d_term_failure": mean_or_nan(term[s][~ok]),
+            "reward_success": mean_or_nan(total[s][ok]), "reward_failure": mean_or_nan(total[s][~ok]),
+            "dense_success": mean_or_nan(dense[s][ok]), "dense_failure": mean_or_nan(dense[s][~ok]),
+        })  # fmt: skip
+        rows[-1]["reward_gap"] = rows[-1]["reward_success"] - rows[-1]["reward_failure"]
+    return rows
+
+
+def totals_only(spec):
+    """A ``RewardFunction`` for ``total`` only: the frozen model's part is already in the replay's stored base."""
+    from vidreward.rl_finetune.rewards import RewardFunction
+
+    fn = RewardFunction.__new__(RewardFunction)
+    fn.spec, fn.model, fn.goal, fn.baseline, fn.scale = spec, None, None, None, 1.0
+    return fn
+
+
+def fmt(x: float) -> str:
+    return "—" if np.isnan(x) else f"{x:.3f}"
+
+
+def table(name: str, cfg: dict, rows: list[dict]) -> list[str]:
+    flags = f"hold {cfg.get('expert_hold', 0.0)}, grad penalty {cfg.get('disc_grad_penalty', 0.0)}"
+    flags += ", + sparse" if cfg.get("plus_sparse") else ""
+    out = [f"### {name}", "", f"`{cfg['task']}`, `--reward {cfg['reward']}` ({flags}), seed {cfg['seed']}", "",
+           "| steps | success share (episodes) | reward on success | reward on failure | gap | D term success / "
+           "failure | base success / failure | dense success / failure |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        out.append(
+            f"| {r['window_start']}–{r['window_end']} | {r['success_share']:.2f} ({r['success_episodes']}/"
+            f"{r['episodes']}) | {fmt(r['reward_success'])} | {fmt(r['reward_failure'])} | {fmt(r['reward_gap'])} | "
+            f"{fmt(r['d_term_success'])} / {fmt(r['d_term_failure'])} | {fmt(r['base_success'])} / "
+            f"{fmt(r['base_failure'])} | {fmt(r['dense_success'])} / {fmt(r['dense_failure'])} |"
+        )
+    return [*out, ""]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", type=Path, help="vidreward rl output folders (replay.npz, config.yaml)")
+    p.add_argument("--window", type=int, default=2500, help="collection steps per row")
+    p.add_argument("--output", type=Path, required=True)
+    p.add_argument("--threads", type=int, default=1)
+    a = p.parse_args(argv)
+    if a.window < 1:
+        p.error(f"--window must be at least 1 step, got {a.window}")
+    import torch
+
+    torch.set_num_threads(a.threads)
+    try:
+        loaded = [(folder, load_run(folder)) for folder in a.runs]  # every folder checked before any scoring
+    except (FileNotFoundError, ValueError) as e:
+        print(f"replay_rewards: {e}", file=sys.stderr)
+        return 2
+    rows, md = [], ["# Replay rewards per window", "", "`" + " ".join(["bench/replay_rewards.py", *sys.argv[1:]]) + "`",
+                    "", "Reward on a replay frame = the run's stored base + the term of its last D (see the script's "
+                    "docstring).", ""]  # fmt: skip
+    for folder, (cfg, replay, spec, disc) in loaded:
+        name = str(folder)
+        got = windows(cfg, replay, spec, disc, a.window)
+        rows += [{"run": name, **r} for r in got]
+        md += table(name, cfg, got)
+        print(f"{name}: {len(got)} windows", file=sys.stderr)
+    a.output.mkdir(parents=True, exist_ok=True)
+    with open(a.output / "windows.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    (a.output / "windows.md").write_text("\n".join(md))
+    print(f"wrote {a.output / 'windows.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
