@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import sys
 from pathlib import Path
 
@@ -125,6 +126,35 @@ def table(name: str, cfg: dict, rows: list[dict]) -> list[str]:
     return [*out, ""]
 
 
+def overview(runs: list[tuple[str, dict, list[dict]]]) -> list[str]:
+    """One line per run: in how many windows (with success frames) the reward paid success above failure, the mean
+    gap over them and over the second half of the run, and the reward on every success frame of the run against
+    the failure frames of its second half (where the policy ended up): a run whose late failures are paid more than
+    its successes ever were has found something the reward prefers to the task."""
+    out = ["| run | task | reward | windows with gap > 0 | mean gap | mean gap, second half | reward on success (whole "
+           "run) / on failure (second half) |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name, cfg, rows in runs:
+        gaps = np.array([r["reward_gap"] for r in rows], float)
+        seen = ~np.isnan(gaps)
+        half = np.array([r["window_start"] >= rows[-1]["window_end"] / 2 for r in rows])
+        frames = np.array([r["frames"] for r in rows], float)
+        n_ok = frames * np.array([r["success_share"] for r in rows])
+        ok_mean = (
+            np.nansum(n_ok * np.array([r["reward_success"] for r in rows], float)) / n_ok.sum()
+            if n_ok.sum()
+            else np.nan
+        )
+        n_bad = (frames - n_ok)[half]
+        late_fail = float(np.nansum(n_bad * np.array([r["reward_failure"] for r in rows], float)[half]) / n_bad.sum())
+        label = cfg["reward"] + (f" (hold {cfg.get('expert_hold', 0.0)}, gp {cfg.get('disc_grad_penalty', 0.0)}"
+                                 f"{', + sparse' if cfg.get('plus_sparse') else ''})")  # fmt: skip
+        out.append(f"| {name} | {cfg['task']} | {label} | {int((gaps[seen] > 0).sum())} of {int(seen.sum())} | "
+                   f"{fmt(float(gaps[seen].mean()) if seen.any() else float('nan'))} | "
+                   f"{fmt(float(gaps[half & seen].mean()) if (half & seen).any() else float('nan'))} | "
+                   f"{fmt(float(ok_mean))} / {fmt(late_fail)} |")  # fmt: skip
+    return [*out, ""]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="vidreward rl output folders (replay.npz, config.yaml)")
@@ -145,12 +175,16 @@ def main(argv=None) -> int:
     rows, md = [], ["# Replay rewards per window", "", "`" + " ".join(["bench/replay_rewards.py", *sys.argv[1:]]) + "`",
                     "", "Reward on a replay frame = the run's stored base + the term of its last D (see the script's "
                     "docstring).", ""]  # fmt: skip
+    scored, tables = [], []
+    root = Path(os.path.commonpath([f.resolve() for f in a.runs])) if len(a.runs) > 1 else a.runs[0].resolve().parent
     for folder, (cfg, replay, spec, disc) in loaded:
-        name = str(folder)
+        name = str(folder.resolve().relative_to(root)) if folder.resolve() != root else folder.name
         got = windows(cfg, replay, spec, disc, a.window)
         rows += [{"run": name, **r} for r in got]
-        md += table(name, cfg, got)
+        scored.append((name, cfg, got))
+        tables += table(name, cfg, got)
         print(f"{name}: {len(got)} windows", file=sys.stderr)
+    md += overview(scored) + tables
     a.output.mkdir(parents=True, exist_ok=True)
     with open(a.output / "windows.csv", "w", newline="") as f:
         w = csv.DictWriter(f, FIELDS)

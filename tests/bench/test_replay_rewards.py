@@ -45,7 +45,14 @@ def test_windows_score_success_above_failure_with_the_runs_last_d(tmp_path, repl
     for r in rows:  # GAIL's term softplus(logit) of a D that learned white = expert
         assert float(r["reward_gap"]) > 0 and float(r["reward_success"]) == pytest.approx(float(r["d_term_success"]))
         assert float(r["dense_success"]) == 10.0 and float(r["dense_failure"]) == 0.0
-    assert "| 0–20 | 0.50 (1/2) |" in (tmp_path / "out/windows.md").read_text()
+    md = (tmp_path / "out/windows.md").read_text()
+    assert "| 0–20 | 0.50 (1/2) |" in md
+    line = next(
+        x for x in md.splitlines() if x.startswith("| gail | door-close-v3 | gail (hold 0.0, gp 0.0) | 2 of 2 |")
+    )
+    ok, late_fail = (float(v) for v in line.split("|")[-2].split(" / "))
+    assert ok == pytest.approx(np.mean([float(r["reward_success"]) for r in rows]), abs=2e-3)  # equal counts
+    assert late_fail == pytest.approx(float(rows[1]["reward_failure"]), abs=2e-3) and ok > late_fail
 
 
 def test_rank2reward_adds_its_stored_base_to_alpha_times_the_logit(tmp_path, replay_rewards):
