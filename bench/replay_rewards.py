@@ -35,7 +35,7 @@ FIELDS = ("run", "task", "reward", "window_start", "window_end", "frames", "succ
 
 
 def load_run(folder: Path):
-    """The run's settings, replay arrays and its reward function (with its last D where the reward has one)."""
+    """The run's settings, replay arrays, ``RewardSpec`` and last D (None for a reward without one)."""
     import torch
     import yaml
 
@@ -70,16 +70,12 @@ def mean_or_nan(x: np.ndarray) -> float:
 
 def windows(cfg: dict, replay: dict, spec, disc, window: int) -> list[dict]:
     """One row per ``window`` collection steps of the replay (transitions are stored in collection order)."""
-    from vidreward.rl_finetune.rewards import DISC_FORMS
+    from vidreward.rl_finetune.rewards import disc_term
 
-    fn = totals_only(spec)
     base, succ, dense, episode = replay["base"], replay["success"], replay["env_reward"], replay["episode"]
-    if disc is not None:
-        logit = d_logits(disc, replay["next_frame"])
-        term = DISC_FORMS[spec.name](logit) * (spec.alpha if spec.name == "rank2reward" else 1.0)
-        total = fn.total(base, logit)
-    else:
-        term, total = np.zeros_like(base), base
+    # RewardFunction.total: the stored base plus the D term, what Relabeller.rewards gives a sampled batch
+    term = disc_term(spec, d_logits(disc, replay["next_frame"])) if disc is not None else np.zeros_like(base)
+    total = base + term
     rows = []
     for lo in range(0, len(base), window):
         s = slice(lo, min(lo + window, len(base)))
@@ -95,15 +91,6 @@ def windows(cfg: dict, replay: dict, spec, disc, window: int) -> list[dict]:
         })  # fmt: skip
         rows[-1]["reward_gap"] = rows[-1]["reward_success"] - rows[-1]["reward_failure"]
     return rows
-
-
-def totals_only(spec):
-    """A ``RewardFunction`` for ``total`` only: the frozen model's part is already in the replay's stored base."""
-    from vidreward.rl_finetune.rewards import RewardFunction
-
-    fn = RewardFunction.__new__(RewardFunction)
-    fn.spec, fn.model, fn.goal, fn.baseline, fn.scale = spec, None, None, None, 1.0
-    return fn
 
 
 def fmt(x: float) -> str:

@@ -121,10 +121,14 @@ class RewardFunction:
     def total(self, base: np.ndarray, disc_logit: np.ndarray | None) -> np.ndarray:
         if not self.spec.uses_disc:
             return base
-        term = DISC_FORMS[self.spec.name](disc_logit)
-        if self.spec.name == "rank2reward":
-            term = self.spec.alpha * term
-        return (base + term).astype(np.float32)
+        return (base + disc_term(self.spec, disc_logit)).astype(np.float32)
+
+
+def disc_term(spec: RewardSpec, disc_logit: np.ndarray) -> np.ndarray:
+    """The online D's part of ``spec``'s reward for D's logits: its form (``DISC_FORMS``), weighted by alpha in
+    Rank2Reward's Eq. 5."""
+    term = DISC_FORMS[spec.name](disc_logit)
+    return spec.alpha * term if spec.name == "rank2reward" else term
 
 
 def frozen_reward(spec: RewardSpec, goal: np.ndarray | None, size: int, reward_run: Path | None = None,
