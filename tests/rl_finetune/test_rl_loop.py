@@ -158,4 +158,6 @@ def test_expert_hold_and_grad_penalty_are_refused_without_an_online_expert_discr
     assert "--disc-grad-penalty is for the rewards with an online D" in capsys.readouterr().err
     assert main(["rl", *COMMON, "--reward", "gail", "--disc-grad-penalty", "-1", "--output", out]) == 2
     assert "finite weight >= 0" in capsys.readouterr().err
+    assert main(["rl", *COMMON, "--reward", "oracle", "--plus-sparse", "--output", out]) == 2
+    assert "--reward oracle has none" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()

@@ -76,7 +76,11 @@ def _rl(p):
         action="store_true",
         help="SAC: a LayerNorm in each hidden layer of the critics (RLPD's stabiliser)",
     )
-    p.add_argument("--plus-sparse", action="store_true", help="add the sparse success reward (HOLD's setting)")
+    p.add_argument(
+        "--plus-sparse",
+        action="store_true",
+        help="add the sparse success reward to a learned reward, frozen or online-D (HOLD's setting)",
+    )
     p.add_argument(
         "--always-render",
         action="store_true",
