@@ -101,7 +101,10 @@ def finished(evidence: Path, steps: int) -> bool:
     return bool(rows) and rows[-1]["step"] >= steps and (evidence / "run.json").exists()
 
 
-BENCH_REWARDS = "sparse,pixel,hold_r,hold_c,rank2reward,rank2reward-hold0.5-gp10,gail,gail-hold0.5-gp10,oracle"
+BENCH_REWARDS = (
+    "sparse,pixel,hold_r,hold_c,rank2reward,rank2reward-hold0.5-gp10,rank2reward-hold0.5-gp10-sparse,gail,"
+    "gail-hold0.5-gp10,gail-hold0.5-gp10-sparse,oracle"
+)
 
 # A reward column may name a variant of an online-D reward: ``NAME-holdH`` is ``NAME`` with ``--expert-hold H`` (a
 # share H of D's positives from the expert clips' goal states), ``NAME-gpL`` with ``--disc-grad-penalty L``,
