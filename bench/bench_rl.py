@@ -504,8 +504,9 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
         w = csv.DictWriter(f, fieldnames=list(out[0]))
         w.writeheader()
         w.writerows(out)
-    against = "sb3" if root.name == "rl-agent" else "sparse"
-    name = "agent" if root.name == "rl-agent" else "reward"
+    agent_suite = root.name == "rl-agent" or root.name.endswith("-agent")  # e.g. rl-pink-agent
+    against = "sb3" if agent_suite else "sparse"
+    name = "agent" if agent_suite else "reward"
     lines = [f"| task | {name} | seeds | budget | final success IQM [95 % CI] | final env return IQM [95 % CI] | "
              f"steps to 50 % | steps to 80 % | "
              f"IQM above {against}'s at every evaluation from the midpoint | final 95 % CIs apart from {against}'s | "

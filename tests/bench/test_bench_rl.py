@@ -195,6 +195,17 @@ def test_an_out_of_range_noise_beta_is_refused_before_any_run(tmp_path, bench_rl
     assert not any(tmp_path.iterdir())
 
 
+def test_every_agent_folder_sets_our_sac_beside_sb3s(tmp_path, bench_rl):
+    for folder in ("rl-agent", "rl-pink-agent"):
+        for seed in range(2):
+            write_run(tmp_path / folder, "a-v3", "sb3", seed, [0, 0, 0, 0.5, 0.5])
+            write_run(tmp_path / folder, "a-v3", "vidreward", seed, [0, 0, 0.5, 1.0, 1.0])
+        bench_rl.summarise(tmp_path / folder, bench_tasks=["a-v3"])
+        md = (tmp_path / folder / "summary.md").read_text()
+        assert "| task | agent |" in md and "IQM above sb3's at every evaluation" in md
+        assert "| a-v3 | vidreward | 2 | 10000 | 1.00 [1.00, 1.00] |" in md and "| yes | above |" in md
+
+
 def test_the_oracle_run_is_shared_by_paired_agent_and_rewards_folders(bench_rl):
     w = bench_rl.oracle_work
     assert (
