@@ -104,11 +104,11 @@ class RewardFunction:
             return env_reward.astype(np.float32)
         if name in MODEL_REWARDS or name in BASELINE_REWARDS:
             r = self._raw(frames, start) / self.scale
-            if self.spec.plus_sparse:
-                r = r + success.astype(np.float32)
-            return r.astype(np.float32)
-        # gail / airl / vice: the rest is the D term, added at sampling
-        return success.astype(np.float32) if self.spec.plus_sparse else np.zeros(len(frames), np.float32)
+        else:  # gail / airl / vice: all in the D term, added at sampling
+            r = np.zeros(len(frames), np.float32)
+        if self.spec.plus_sparse:
+            r = r + success.astype(np.float32)
+        return r.astype(np.float32)
 
     def _raw(self, frames: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """The frozen reward's own score, before HOLD's ``T`` and the sparse term."""
