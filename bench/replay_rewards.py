@@ -68,14 +68,19 @@ def mean_or_nan(x: np.ndarray) -> float:
     return float(x.mean()) if len(x) else float("nan")
 
 
-def windows(cfg: dict, replay: dict, spec, disc, window: int) -> list[dict]:
-    """One row per ``window`` collection steps of the replay (transitions are stored in collection order)."""
+def score(replay: dict, spec, disc) -> tuple[np.ndarray, np.ndarray]:
+    """Every replay frame's D term and reward: the stored base plus the D term, what ``Relabeller.rewards`` gives a
+    sampled batch (``RewardFunction.total``)."""
     from vidreward.rl_finetune.rewards import disc_term
 
-    base, succ, dense, episode = replay["base"], replay["success"], replay["env_reward"], replay["episode"]
-    # RewardFunction.total: the stored base plus the D term, what Relabeller.rewards gives a sampled batch
+    base = replay["base"]
     term = disc_term(spec, d_logits(disc, replay["next_frame"])) if disc is not None else np.zeros_like(base)
-    total = base + term
+    return term, base + term
+
+
+def windows(cfg: dict, replay: dict, spec, term: np.ndarray, total: np.ndarray, window: int) -> list[dict]:
+    """One row per ``window`` collection steps of the replay (transitions are stored in collection order)."""
+    base, succ, dense, episode = replay["base"], replay["success"], replay["env_reward"], replay["episode"]
     rows = []
     for lo in range(0, len(base), window):
         s = slice(lo, min(lo + window, len(base)))
@@ -113,32 +118,23 @@ def table(name: str, cfg: dict, rows: list[dict]) -> list[str]:
     return [*out, ""]
 
 
-def overview(runs: list[tuple[str, dict, list[dict]]]) -> list[str]:
+def overview(runs: list[tuple[str, dict, list[dict], np.ndarray, np.ndarray]]) -> list[str]:
     """One line per run: in how many windows (with success frames) the reward paid success above failure, the mean
     gap over them and over the second half of the run, and the reward on every success frame of the run against
     the failure frames of its second half (where the policy ended up): a run whose late failures are paid more than
     its successes ever were has found something the reward prefers to the task."""
     out = ["| run | task | reward | windows with gap > 0 | mean gap | mean gap, second half | reward on success (whole "
            "run) / on failure (second half) |", "|---|---|---|---|---|---|---|"]  # fmt: skip
-    for name, cfg, rows in runs:
+    for name, cfg, rows, total, succ in runs:
         gaps = np.array([r["reward_gap"] for r in rows], float)
         seen = ~np.isnan(gaps)
-        half = np.array([r["window_start"] >= rows[-1]["window_end"] / 2 for r in rows])
-        frames = np.array([r["frames"] for r in rows], float)
-        n_ok = frames * np.array([r["success_share"] for r in rows])
-        ok_mean = (
-            np.nansum(n_ok * np.array([r["reward_success"] for r in rows], float)) / n_ok.sum()
-            if n_ok.sum()
-            else np.nan
-        )
-        n_bad = (frames - n_ok)[half]
-        late_fail = float(np.nansum(n_bad * np.array([r["reward_failure"] for r in rows], float)[half]) / n_bad.sum())
+        half = np.array([r["window_start"] >= len(total) / 2 for r in rows]) & seen
+        late = np.arange(len(total)) >= len(total) / 2
         label = cfg["reward"] + (f" (hold {cfg.get('expert_hold', 0.0)}, gp {cfg.get('disc_grad_penalty', 0.0)}"
                                  f"{', + sparse' if cfg.get('plus_sparse') else ''})")  # fmt: skip
         out.append(f"| {name} | {cfg['task']} | {label} | {int((gaps[seen] > 0).sum())} of {int(seen.sum())} | "
-                   f"{fmt(float(gaps[seen].mean()) if seen.any() else float('nan'))} | "
-                   f"{fmt(float(gaps[half & seen].mean()) if (half & seen).any() else float('nan'))} | "
-                   f"{fmt(float(ok_mean))} / {fmt(late_fail)} |")  # fmt: skip
+                   f"{fmt(mean_or_nan(gaps[seen]))} | {fmt(mean_or_nan(gaps[half]))} | "
+                   f"{fmt(mean_or_nan(total[succ]))} / {fmt(mean_or_nan(total[late & ~succ]))} |")  # fmt: skip
     return [*out, ""]
 
 
@@ -159,16 +155,18 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ValueError) as e:
         print(f"replay_rewards: {e}", file=sys.stderr)
         return 2
-    rows, md = [], ["# Replay rewards per window", "", "`" + " ".join(["bench/replay_rewards.py", *sys.argv[1:]]) + "`",
+    command = " ".join(["bench/replay_rewards.py", *(sys.argv[1:] if argv is None else argv)])
+    rows, md = [], ["# Replay rewards per window", "", f"`{command}`",
                     "", "Reward on a replay frame = the run's stored base + the term of its last D (see the script's "
                     "docstring).", ""]  # fmt: skip
     scored, tables = [], []
     root = Path(os.path.commonpath([f.resolve() for f in a.runs])) if len(a.runs) > 1 else a.runs[0].resolve().parent
     for folder, (cfg, replay, spec, disc) in loaded:
         name = str(folder.resolve().relative_to(root)) if folder.resolve() != root else folder.name
-        got = windows(cfg, replay, spec, disc, a.window)
+        term, total = score(replay, spec, disc)
+        got = windows(cfg, replay, spec, term, total, a.window)
         rows += [{"run": name, **r} for r in got]
-        scored.append((name, cfg, got))
+        scored.append((name, cfg, got, total, replay["success"]))
         tables += table(name, cfg, got)
         print(f"{name}: {len(got)} windows", file=sys.stderr)
     md += overview(scored) + tables

@@ -47,6 +47,7 @@ def test_windows_score_success_above_failure_with_the_runs_last_d(tmp_path, repl
         assert float(r["dense_success"]) == 10.0 and float(r["dense_failure"]) == 0.0
     md = (tmp_path / "out/windows.md").read_text()
     assert "| 0–20 | 0.50 (1/2) |" in md
+    assert f"`bench/replay_rewards.py {tmp_path / 'gail'} --window 20 --output {tmp_path / 'out'}`" in md
     line = next(
         x for x in md.splitlines() if x.startswith("| gail | door-close-v3 | gail (hold 0.0, gp 0.0) | 2 of 2 |")
     )
