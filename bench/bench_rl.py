@@ -140,10 +140,17 @@ def is_variant(name: str) -> bool:
 
 
 def check_variant(name: str) -> None:
-    """A variant's values, or a ValueError (``vidreward rl``'s own checks, before any run starts)."""
+    """A reward column's name and a variant's values, or a ValueError (``vidreward rl``'s own checks, before any run
+    starts)."""
     from vidreward.rl_finetune.discriminator import check_grad_penalty
     from vidreward.rl_finetune.expert import check_hold
+    from vidreward.rl_finetune.rewards import REWARDS
 
+    if reward_variant(name)[0] not in REWARDS:
+        raise ValueError(
+            f"not a vidreward rl reward ({', '.join(REWARDS)}) nor a variant of rank2reward, gail or airl "
+            "(NAME[-holdH][-gpL][-sparse], in that order)"
+        )
     m = VARIANT.match(name)
     if m and m.group(2):
         check_hold(float(m.group(2).removeprefix("-hold")))

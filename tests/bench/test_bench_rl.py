@@ -367,4 +367,8 @@ def test_a_variant_of_out_of_range_values_is_refused_before_any_run(tmp_path, be
     with pytest.raises(SystemExit):
         bench_rl.main(["rewards", "--tasks", "reach-v3", "--rewards", "sparse,gail-hold1.5"])
     assert "--rewards gail-hold1.5: --expert-hold is a share of D's positives in [0, 1)" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # a variant's parts out of order is no reward at all
+        bench_rl.main(["rewards", "--tasks", "reach-v3", "--rewards", "sparse,gail-sparse-hold0.5"])
+    assert "--rewards gail-sparse-hold0.5: not a vidreward rl reward" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
     assert not any(tmp_path.iterdir())
