@@ -446,3 +446,22 @@ def test_frames_rendered_from_snapshots_equal_frames_rendered_while_simulating(t
         assert len(a) >= 5 and a.shape == b.shape and (a == b).all(), v
         assert np.abs(a[-1].astype(int) - a[0].astype(int)).mean() > 1  # the frames do move
     assert replay["states"] and np.allclose(replay["states"][-1], live["states"][-1])
+
+
+def test_the_experts_clipped_action_warning_is_silenced_and_nothing_else():
+    import warnings
+
+    from vidreward.datasets.metaworld_render import expert_policy, make_env
+
+    env = make_env("push-v3", seed=0)
+    obs, _ = env.reset(seed=0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        policy = expert_policy("push-v3")
+        for _ in range(30):
+            obs, *_ = env.step(policy.get_action(obs))
+        warnings.warn("another warning", UserWarning, stacklevel=1)
+    messages = [str(w.message) for w in caught]
+    assert not [m for m in messages if "Constant(s) may be too high" in m]
+    assert "another warning" in messages
+    env.close()

@@ -45,7 +45,13 @@ def make_env(task: str, seed: int, max_episode_steps: int | None = None):
 
 def expert_policy(task: str):
     """Meta-World's own scripted expert for ``task``."""
+    import warnings
+
     from metaworld.policies import ENV_POLICY_MAP
+
+    # The experts' proportional controllers ask for more than the action bound on most steps and warn each time (the
+    # env clips it, as the warning says): hundreds of identical lines per episode that hide the progress bar.
+    warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", module="metaworld.policies.policy")
 
     if task not in ENV_POLICY_MAP:
         raise ValueError(f"no scripted expert policy for task {task!r}")
