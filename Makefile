@@ -50,7 +50,7 @@ APT_PACKAGES := ffmpeg libegl1 libegl-mesa0 libgl1 libosmesa6
 comma := ,
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup demo shards train eval rl test bench bench-rl drift-check lint clean
+.PHONY: setup demo demo-quick shards train eval rl test bench bench-rl drift-check lint clean
 
 .venv/.deps-stamp: pyproject.toml
 	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
@@ -138,6 +138,17 @@ demo: shards train eval
 	@echo "report:          $(RUN)/eval/report.md"
 	@echo "reward curves:   rerun $(RUN)/eval/reward_curves.rrd"
 	@echo "hand views:      $(RUN)/eval-hand/report.md, test split: $(RUN)/eval-test/report.md"
+
+# `make demo-quick`: the same data, flags and three evaluations with each model trained once (no seed ensembles;
+# ranking and HOLD-R at TRAIN_STEPS instead of MODEL_STEPS) into its own run folder, so it never stands in for
+# runs/default's models. About half the wall time of `make demo`, weaker models: docs/BENCHMARKS.md, "Wall time".
+DEMO_RUN ?= runs/demo
+DEMO_OVERRIDES ?= MODEL_STEPS= ENSEMBLE=
+demo-quick: shards
+	@$(MAKE) --no-print-directory train eval RUN=$(DEMO_RUN) $(DEMO_OVERRIDES)
+	@echo "report:          $(DEMO_RUN)/eval/report.md"
+	@echo "reward curves:   rerun $(DEMO_RUN)/eval/reward_curves.rrd"
+	@echo "hand views:      $(DEMO_RUN)/eval-hand/report.md, test split: $(DEMO_RUN)/eval-test/report.md"
 
 # A short default RL run: the frozen Rank2Reward reward (Eq. 5, online D) driving SAC on drawer-open-v3.
 $(RUN)/rl/drawer-open-rank2reward/summary.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
