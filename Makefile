@@ -144,11 +144,8 @@ demo: shards train eval
 # runs/default's models. About half the wall time of `make demo`, weaker models: docs/BENCHMARKS.md, "Wall time".
 DEMO_RUN ?= runs/demo
 DEMO_OVERRIDES ?= MODEL_STEPS= ENSEMBLE=
-demo-quick: shards
-	@$(MAKE) --no-print-directory train eval RUN=$(DEMO_RUN) $(DEMO_OVERRIDES)
-	@echo "report:          $(DEMO_RUN)/eval/report.md"
-	@echo "reward curves:   rerun $(DEMO_RUN)/eval/reward_curves.rrd"
-	@echo "hand views:      $(DEMO_RUN)/eval-hand/report.md, test split: $(DEMO_RUN)/eval-test/report.md"
+demo-quick:
+	@$(MAKE) --no-print-directory demo RUN=$(DEMO_RUN) $(DEMO_OVERRIDES)
 
 # A short default RL run: the frozen Rank2Reward reward (Eq. 5, online D) driving SAC on drawer-open-v3.
 $(RUN)/rl/drawer-open-rank2reward/summary.json: $(RUN)/done $(DATA)/shards-eval/manifest.parquet
