@@ -21,7 +21,8 @@ Evidence, small and plain, committed (``--commit`` commits each finished run's f
     docs/results/rl/summary.csv                        task, reward, n_seeds, budget, final success IQM, ci_lo,
                                                        ci_hi, steps_to_50, steps_to_80 (IQM curve), then
                                                        final_return_iqm, return_ci_lo, return_ci_hi (the last
-                                                       evaluation's env return; per task, empty in ``all`` rows)
+                                                       evaluation's env return; per task, empty in ``all`` rows),
+                                                       with ``--reference-results`` a ``source`` column
     docs/results/rl/summary.md, curves.png             the table and the per-task IQM curves with 95 % bands
     docs/results/rl/curves.csv                         task, reward, step, runs, success_iqm, band_lo, band_hi
 
@@ -481,12 +482,48 @@ def write_curves(curves: dict, path: Path) -> None:
                             round(float(band[j, 1]), 3)])  # fmt: skip
 
 
-def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | None = None) -> list[dict]:
+def with_reference(
+    groups: dict, reference: Path, rewards: list[str] | None = None
+) -> tuple[dict, list[tuple[str, str]]]:
+    """``groups`` plus the (task, reward) cells of ``reference`` (another results folder) that ``groups`` lacks, for
+    the tasks ``groups`` ran (and only ``rewards``, if given): e.g. a study of one reward model sets the main
+    benchmark's sparse runs beside its own without copying their files. Returns the merged groups and the cells
+    read from ``reference``."""
+    tasks = {t for t, _ in groups}
+    extra = {
+        k: v
+        for k, v in collect(reference).items()
+        if k[0] in tasks and k not in groups and (rewards is None or k[1] in rewards)
+    }
+    return groups | extra, sorted(extra)
+
+
+def source(reference: Path | None, cells: list[tuple[str, str]], borrowed: list[tuple[str, str]]) -> dict:
+    """summary.csv's ``source`` column (only with a reference folder): the folder a row's runs were read from,
+    empty for this folder's own, ``mixed`` for an ``all`` row that pools both."""
+    if reference is None:
+        return {}
+    n = sum(c in borrowed for c in cells)
+    return {"source": "" if n == 0 else reference.name if n == len(cells) else f"mixed ({reference.name})"}
+
+
+def summarise(
+    root: Path,
+    budget: int | None = None,
+    bench_tasks: list[str] | None = None,
+    reference: Path | None = None,
+    reference_rewards: list[str] | None = None,
+) -> list[dict]:
     """summary.csv, summary.md and curves.png (the benchmark tasks and ``all``) of every run under ``root``; runs
     are cut at ``budget`` and only steps every seed of a (task, reward) has reached count. A reward run on every one of ``bench_tasks``
     (default: every task there) also gets an ``all`` row: the IQM over all its runs of those tasks (rliable's
-    aggregate), at the steps they share; calibration-only tasks then stay out of it."""
-    groups = collect(root)
+    aggregate), at the steps they share; calibration-only tasks then stay out of it. With ``reference`` (another
+    results folder), the cells of ``root``'s tasks that ``root`` lacks (of ``reference_rewards``, default every
+    reward) are read from there, and the table says so
+    (``source`` column of summary.csv, a line under summary.md's table)."""
+    groups, borrowed = collect(root), []
+    if reference is not None:
+        groups, borrowed = with_reference(groups, reference, reference_rewards)
     out, curves, mats = [], {}, {}
     for (task, reward), runs in sorted(groups.items()):
         steps = sorted(set.intersection(*[{r["step"] for r in rows} for rows in runs]))
@@ -494,7 +531,7 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
             steps = [s for s in steps if s <= budget]
         mats[(task, reward)] = (steps, success_matrix(runs, steps))
         row, curves[(task, reward)] = curve_row(task, reward, [mats[(task, reward)][1]], steps)
-        out.append(row | final_return(runs, steps))
+        out.append(row | final_return(runs, steps) | source(reference, [(task, reward)], borrowed))
     tasks = sorted(bench_tasks or {t for t, _ in groups})
     for reward in sorted({r for _, r in groups}):
         if len(tasks) < 2 or any((t, reward) not in mats for t in tasks):
@@ -504,7 +541,8 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
             continue
         per_task = [mats[(t, reward)][1][:, [mats[(t, reward)][0].index(s) for s in steps]] for t in tasks]
         row, curves[("all", reward)] = curve_row("all", reward, per_task, steps)
-        out.append(row | dict.fromkeys(("final_return_iqm", "return_ci_lo", "return_ci_hi")))  # returns: per task only
+        returns = dict.fromkeys(("final_return_iqm", "return_ci_lo", "return_ci_hi"))  # returns: per task only
+        out.append(row | returns | source(reference, [(t, reward) for t in tasks], borrowed))
     if not out:
         return out
     with (root / "summary.csv").open("w", newline="") as f:
@@ -537,6 +575,9 @@ def summarise(root: Path, budget: int | None = None, bench_tasks: list[str] | No
         line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
                 f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {ret} | {s50} | {s80} | {above} | {apart} | {since} |")  # fmt: skip
         (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
+    if borrowed:
+        cells = ", ".join(f"{t} {r}" for t, r in borrowed)
+        lines += ["", f"Read from `docs/results/{reference.name}` (runs of that folder, not this one's): {cells}."]
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")
@@ -617,6 +658,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--order", choices=["seed-major", "task-major"], default="seed-major",
                     help="seed-major: every task and reward gets seed 0 before any gets seed 1 (partial results stay balanced)")  # fmt: skip
     ap.add_argument("--commit", action="store_true", help="git-commit each finished run's evidence")
+    ap.add_argument("--reference-results", default=None,
+                    help="another folder under docs/results whose runs fill the cells (task, reward) of --results' "
+                         "tasks that --results lacks, in its summary (e.g. the main benchmark's sparse runs beside a "
+                         "study of one reward model); marked as read from there")  # fmt: skip
+    ap.add_argument(
+        "--reference-rewards",
+        default=None,
+        help="only these rewards' cells from --reference-results (comma-separated; default every one)",
+    )
     ap.add_argument("--results", default=None,
                     help="evidence folder under docs/results (default rl, or rl-agent for the agent suite); a benchmark "
                          "with other settings (e.g. --horizon) needs its own, so that its runs never mix with these")  # fmt: skip
@@ -640,6 +690,10 @@ def main(argv: list[str] | None = None) -> None:
     else:
         root = DOCS / (a.results or "rl")
         names = a.rewards.split(",")
+    reference = DOCS / a.reference_results if a.reference_results else None
+    if reference is not None and not reference.is_dir():
+        ap.error(f"--reference-results {a.reference_results}: no folder {reference}")
+    ref_rewards = a.reference_rewards.split(",") if a.reference_rewards else None
     jobs = [(s, t, n) for s in seeds for t in tasks for n in names]
     if a.order == "task-major":
         jobs.sort(key=lambda j: (j[1], j[2], j[0]))
@@ -669,7 +723,7 @@ def main(argv: list[str] | None = None) -> None:
             except subprocess.CalledProcessError as e:  # e.g. no expert clips of the task: say so, go on
                 print(f"  failed (exit {e.returncode}); its log: {work.parent / (work.name + '.log')}", flush=True)
                 continue
-            summarise(root, bench_tasks=all_tasks)
+            summarise(root, bench_tasks=all_tasks, reference=reference, reference_rewards=ref_rewards)
             if a.commit:
                 commit(
                     [root / "summary.csv", root / "summary.md", root / "curves.csv", root / "curves.png"],
@@ -677,7 +731,7 @@ def main(argv: list[str] | None = None) -> None:
                 )
     summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
     for r in summary_roots if a.suite == "summary" else [root]:
-        rows = summarise(r, bench_tasks=all_tasks)
+        rows = summarise(r, bench_tasks=all_tasks, reference=reference, reference_rewards=ref_rewards)
         print((r / "summary.md").read_text() if rows else f"no finished runs under {r}")
 
 

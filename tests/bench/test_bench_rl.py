@@ -372,3 +372,35 @@ def test_a_variant_of_out_of_range_values_is_refused_before_any_run(tmp_path, be
     assert "--rewards gail-sparse-hold0.5: not a vidreward rl reward" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
     assert not any(tmp_path.iterdir())
+
+
+def test_a_reference_folder_fills_the_cells_a_study_lacks_and_says_so(tmp_path, bench_rl):
+    study, ref = tmp_path / "study", tmp_path / "main"
+    for seed in range(3):
+        write_run(study, "a-v3", "rank2reward", seed, [0, 0.5, 0.8, 0.9, 1.0])
+        write_run(ref, "a-v3", "sparse", seed, [0, 0, 0, 0.1 * seed, 0.2])
+        write_run(ref, "a-v3", "rank2reward", seed, [0, 0, 0, 0, 0])  # the study has this cell: its own counts
+        write_run(ref, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])  # a task the study did not run: left out
+    rows = {(r["task"], r["reward"]): r for r in bench_rl.summarise(study, reference=ref)}
+    assert set(rows) == {("a-v3", "rank2reward"), ("a-v3", "sparse")}
+    assert rows[("a-v3", "rank2reward")]["final_success_iqm"] == pytest.approx(1.0)
+    assert (rows[("a-v3", "rank2reward")]["source"], rows[("a-v3", "sparse")]["source"]) == ("", "main")
+    table = (study / "summary.md").read_text()
+    line = next(x for x in table.splitlines() if x.startswith("| a-v3 | rank2reward |"))
+    assert line.endswith("| yes | above | 2500 |")  # compared with the reference's sparse runs
+    assert "Read from `docs/results/main` (runs of that folder, not this one's): a-v3 sparse." in table
+    assert not (study / "a-v3" / "sparse").exists()  # nothing copied
+    write_run(ref, "a-v3", "gail", 0, [0, 0, 0, 0, 0])
+    rows = {(r["task"], r["reward"]) for r in bench_rl.summarise(study, reference=ref, reference_rewards=["sparse"])}
+    assert rows == {("a-v3", "rank2reward"), ("a-v3", "sparse")}  # only the rewards asked for
+    bench_rl.summarise(study)  # without the reference: only the study's own runs, no source column
+    with (study / "summary.csv").open() as f:
+        got = list(csv.DictReader(f))
+    assert [(r["task"], r["reward"]) for r in got] == [("a-v3", "rank2reward")] and "source" not in got[0]
+
+
+def test_a_missing_reference_folder_is_refused(tmp_path, bench_rl, monkeypatch, capsys):
+    monkeypatch.setattr(bench_rl, "DOCS", tmp_path)
+    with pytest.raises(SystemExit):
+        bench_rl.main(["summary", "--results", "x", "--reference-results", "nope"])
+    assert "--reference-results nope: no folder" in capsys.readouterr().err
