@@ -693,6 +693,8 @@ def main(argv: list[str] | None = None) -> None:
     reference = DOCS / a.reference_results if a.reference_results else None
     if reference is not None and not reference.is_dir():
         ap.error(f"--reference-results {a.reference_results}: no folder {reference}")
+    if a.reference_rewards and reference is None:
+        ap.error("--reference-rewards needs --reference-results (the folder to read those rewards' runs from)")
     ref_rewards = a.reference_rewards.split(",") if a.reference_rewards else None
     jobs = [(s, t, n) for s in seeds for t in tasks for n in names]
     if a.order == "task-major":

@@ -404,3 +404,7 @@ def test_a_missing_reference_folder_is_refused(tmp_path, bench_rl, monkeypatch, 
     with pytest.raises(SystemExit):
         bench_rl.main(["summary", "--results", "x", "--reference-results", "nope"])
     assert "--reference-results nope: no folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # rewards to borrow without a folder to borrow them from
+        bench_rl.main(["summary", "--results", "x", "--reference-rewards", "sparse"])
+    assert "--reference-rewards needs --reference-results" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
