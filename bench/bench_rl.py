@@ -289,6 +289,44 @@ def reward_models(cmd: list[str]) -> dict | None:
     return {"folder": str(path.relative_to(REPO)) if path.is_relative_to(REPO) else str(path), "best_pt_sha256": digest}
 
 
+def claim(work: Path) -> int | None:
+    """Take ``work``'s lock (``<work>.lock``, the holder's pid) for this process: None when taken, else the pid of
+    the live process that holds it (another ``bench_rl.py`` on the same results folder, which resumes the run
+    itself). A lock whose process is gone is taken over."""
+    lock = work.parent / f"{work.name}.lock"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid():
+                try:
+                    os.kill(pid, 0)
+                    return pid
+                except ProcessLookupError:
+                    pass
+                except PermissionError:  # alive, another user's
+                    return pid
+            lock.unlink(missing_ok=True)  # stale (or ours): take it over
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return None
+    return None
+
+
+def release(work: Path) -> None:
+    lock = work.parent / f"{work.name}.lock"
+    try:
+        if int(lock.read_text().strip() or 0) == os.getpid():
+            lock.unlink()
+    except (OSError, ValueError):
+        pass
+
+
 def run_one(cmd: list[str], work: Path, evidence: Path, label: str, a) -> None:
     """Run (or resume) one run in ``work``; copy its eval.csv into ``evidence`` with run.json."""
     # A run stopped before its first checkpoint leaves eval.csv alone: `--resume` then starts it afresh (without
@@ -720,11 +758,21 @@ def main(argv: list[str] | None = None) -> None:
                 check_same_learner(evidence, cmd)
                 continue
             work.parent.mkdir(parents=True, exist_ok=True)
+            label = f"{root.name} {task} {name} seed {seed}"
+            holder = claim(work)
+            if holder is not None:  # two lanes on one folder: the other one runs (or resumes) this cell
+                print(f"[{time.strftime('%H:%M:%S')}] {label}: run by pid {holder} ({work}.lock), skipped", flush=True)
+                continue
+            if finished(evidence, a.steps):  # finished by the other lane between the two checks
+                release(work)
+                continue
             try:
-                run_one(cmd, work, evidence, f"{root.name} {task} {name} seed {seed}", a)
+                run_one(cmd, work, evidence, label, a)
             except subprocess.CalledProcessError as e:  # e.g. no expert clips of the task: say so, go on
                 print(f"  failed (exit {e.returncode}); its log: {work.parent / (work.name + '.log')}", flush=True)
                 continue
+            finally:
+                release(work)
             summarise(root, bench_tasks=all_tasks, reference=reference, reference_rewards=ref_rewards)
             if a.commit:
                 commit(

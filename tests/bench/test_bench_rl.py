@@ -408,3 +408,51 @@ def test_a_missing_reference_folder_is_refused(tmp_path, bench_rl, monkeypatch, 
         bench_rl.main(["summary", "--results", "x", "--reference-rewards", "sparse"])
     assert "--reference-rewards needs --reference-results" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_a_cell_held_by_a_live_lane_is_skipped_and_a_stale_lock_taken_over(tmp_path, bench_rl):
+    """Two `bench_rl.py` lanes on one results folder: the second skips a cell whose lock names a live process (the
+    first resumes it itself) and takes over a lock whose process is gone."""
+    import os
+    import subprocess
+    import sys
+
+    work = tmp_path / "work" / "seed0"
+    work.parent.mkdir(parents=True)
+    lock = tmp_path / "work" / "seed0.lock"
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        lock.write_text(str(other.pid))
+        assert bench_rl.claim(work) == other.pid and lock.read_text() == str(other.pid)
+    finally:
+        other.kill()
+        other.wait()
+    assert bench_rl.claim(work) is None and lock.read_text() == str(os.getpid())  # the dead holder's lock
+    assert bench_rl.claim(work) is None  # our own lock is ours again
+    bench_rl.release(work)
+    assert not lock.exists()
+    lock.write_text("12345678")  # another process's lock (no such pid): release leaves it alone
+    bench_rl.release(work)
+    assert lock.exists()
+
+
+def test_the_rewards_suite_skips_a_cell_another_lane_runs(tmp_path, bench_rl, monkeypatch, capsys):
+    import subprocess
+    import sys
+
+    monkeypatch.setattr(bench_rl, "DOCS", tmp_path / "docs")
+    monkeypatch.setattr(bench_rl, "WORK", tmp_path / "work")
+    ran = []
+    monkeypatch.setattr(bench_rl, "run_one", lambda cmd, work, *a, **k: ran.append(work.name))
+    monkeypatch.setattr(bench_rl, "summarise", lambda *a, **k: [])
+    (tmp_path / "work" / "x" / "reach-v3" / "sparse").mkdir(parents=True)
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (tmp_path / "work" / "x" / "reach-v3" / "sparse" / "seed0.lock").write_text(str(other.pid))
+        bench_rl.main(["rewards", "--results", "x", "--tasks", "reach-v3", "--rewards", "sparse", "--seeds", "0,1"])
+    finally:
+        other.kill()
+        other.wait()
+    assert ran == ["seed1"]
+    assert f"reach-v3 sparse seed 0: run by pid {other.pid}" in capsys.readouterr().out
+    assert not (tmp_path / "work" / "x" / "reach-v3" / "sparse" / "seed1.lock").exists()  # released after its run
