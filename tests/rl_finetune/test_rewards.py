@@ -26,6 +26,23 @@ def test_sparse_and_oracle():
     assert RewardFunction(RewardSpec("oracle")).base(frames_of([0, 0]), env, succ).tolist() == [3.0, 1.5]
 
 
+def test_constant_is_the_distance_rewards_initial_level_and_needs_no_frames():
+    """The offset control pays what a calibrated distance reward pays on the initial frames, and nothing about the
+    task: -1/3 on every step (+1 on success with plus_sparse), whatever the frames, so collection needs no rendering."""
+    succ = np.array([True, False, False])
+    fn = RewardFunction(RewardSpec("constant", plus_sparse=True))
+    assert not fn.spec.needs_frames and not fn.spec.uses_model and not fn.spec.uses_disc
+    fn.calibrate(frames_of([0, 50, 255]))  # nothing to calibrate
+    r = fn.base(None, np.array([9.0, 1.0, 5.0]), succ)
+    np.testing.assert_allclose(r, [2 / 3, -1 / 3, -1 / 3], rtol=1e-6)
+    hold = RewardFunction(RewardSpec("hold_r"), FakeHold(), np.full((8, 8, 3), 200, np.uint8))
+    hold.calibrate(frames_of([50, 110]))
+    initial = hold.base(frames_of([50, 110]), np.zeros(2), np.zeros(2, bool)).mean()
+    assert RewardFunction(RewardSpec("constant")).base(None, np.zeros(1), np.zeros(1, bool))[0] == pytest.approx(
+        initial
+    )
+
+
 def test_plus_sparse_reaches_the_online_d_rewards_and_is_refused_without_a_learned_reward():
     succ = np.array([True, False])
     for name in ("gail", "airl", "vice"):

@@ -17,7 +17,8 @@ def _rl(p):
     p.add_argument("--reward", required=True, choices=REWARDS,
                    help="sparse/oracle: the env's success / dense reward; ranking, rank2reward (Eq. 5 with an online "
                         "expert-vs-policy D), hold_r, hold_c: a trained model; gail/airl/vice: an online D alone; pixel: "
-                        "negative pixel distance to the goal")  # fmt: skip
+                        "negative pixel distance to the goal; constant: -1/3 every step (the distance rewards' initial "
+                        "level, a control for their offset; with --plus-sparse)")  # fmt: skip
     p.add_argument("--reward-run", type=Path, default=Path("runs/default"), help="a `vidreward train` run folder")
     p.add_argument("--reward-model", default=None, metavar="FOLDER",
                    help="the model folder of --reward-run the reward reads (default: ranking for ranking/rank2reward, "

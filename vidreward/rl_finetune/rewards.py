@@ -12,6 +12,9 @@ current online ``D`` when a batch is sampled (``relabel``), because ``D`` keeps 
   reward, the online-D rewards included (their base is then the success flag).
 - ``pixel``: the baseline distance in the same form, ``-||s' - g|| / T`` (RMS over pixels), ``T`` calibrated alike;
   ``random_encoder``: likewise in the features of a randomly initialised conv encoder (``vidreward.eval.baselines``).
+- ``constant``: -1/3 at every step, the level the distance rewards are calibrated to on the initial frames, and
+  nothing else: the control for HOLD's form paying a negative offset (with ``plus_sparse``: sparse shifted by -1/3),
+  which can change how SAC explores without saying anything about the task.
 - ``gail``: ``-log(1 - D(s'))``; ``airl``: ``log D - log(1 - D)``; ``vice``: ``log D(s')`` with ``D``
   trained on expert goal frames only.
 """
@@ -32,7 +35,9 @@ DISC_FORMS = {
 MODEL_REWARDS = {"ranking": "ranking", "rank2reward": "ranking", "hold_r": "hold_r", "hold_c": "hold_c"}
 BASELINE_REWARDS = ("pixel", "random_encoder")  # untrained distances (vidreward.eval.baselines.BASELINES)
 DISTANCE_REWARDS = ("hold_r", "hold_c", *BASELINE_REWARDS)  # HOLD Eq. 4's form: T calibrated on the initial frames
-REWARDS = ("sparse", "oracle", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice", *BASELINE_REWARDS)
+CONSTANT_LEVEL = -1.0 / 3.0  # ``constant``: the distance rewards' calibrated level on the initial frames
+REWARDS = ("sparse", "oracle", "constant", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice",
+           *BASELINE_REWARDS)  # fmt: skip
 
 
 @dataclass
@@ -60,7 +65,7 @@ class RewardSpec:
     @property
     def needs_frames(self) -> bool:
         """False for rewards computed from the simulator alone (no rendering needed to collect them)."""
-        return self.name not in ("sparse", "oracle")
+        return self.name not in ("sparse", "oracle", "constant")
 
 
 MIN_HOLD_SCALE = 1e-3  # smallest T accepted: below it the initial frames are already "at the goal"
@@ -102,7 +107,9 @@ class RewardFunction:
             return success.astype(np.float32)
         if name == "oracle":
             return env_reward.astype(np.float32)
-        if name in MODEL_REWARDS or name in BASELINE_REWARDS:
+        if name == "constant":
+            r = np.full(len(success), CONSTANT_LEVEL, np.float32)
+        elif name in MODEL_REWARDS or name in BASELINE_REWARDS:
             r = self._raw(frames, start) / self.scale
         else:  # gail / airl / vice: all in the D term, added at sampling
             r = np.zeros(len(frames), np.float32)
