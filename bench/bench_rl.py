@@ -174,9 +174,11 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
         cmd += ["--init-temperature", str(a.init_temperature)]
     if a.noise_beta is not None:
         cmd += ["--noise-beta", str(a.noise_beta)]
-    if reward not in ("sparse", "oracle", "constant"):
+    from vidreward.rl_finetune.rewards import MODEL_REWARDS, RewardSpec
+
+    if RewardSpec(reward).needs_frames:  # a model, a goal or D's positives: the simulator's own rewards need neither
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
-    if a.reward_model is not None and reward in ("ranking", "rank2reward", "hold_r", "hold_c"):
+    if a.reward_model is not None and reward in MODEL_REWARDS:
         cmd += ["--reward-model", a.reward_model]
     if reward in ("hold_r", "hold_c", "pixel", "constant"):  # HOLD's setting, and the offset control beside it
         cmd.append("--plus-sparse")

@@ -35,7 +35,7 @@ DISC_FORMS = {
 MODEL_REWARDS = {"ranking": "ranking", "rank2reward": "ranking", "hold_r": "hold_r", "hold_c": "hold_c"}
 BASELINE_REWARDS = ("pixel", "random_encoder")  # untrained distances (vidreward.eval.baselines.BASELINES)
 DISTANCE_REWARDS = ("hold_r", "hold_c", *BASELINE_REWARDS)  # HOLD Eq. 4's form: T calibrated on the initial frames
-CONSTANT_LEVEL = -1.0 / 3.0  # ``constant``: the distance rewards' calibrated level on the initial frames
+INITIAL_LEVEL = -1.0 / 3.0  # the distance rewards' mean on the initial frames once T is calibrated; ``constant``'s
 REWARDS = ("sparse", "oracle", "constant", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice",
            *BASELINE_REWARDS)  # fmt: skip
 
@@ -89,11 +89,11 @@ class RewardFunction:
         ``T`` would blow every reward up by orders of magnitude."""
         if self.spec.name in DISTANCE_REWARDS:
             raw = self._raw(initial_frames)
-            scale = float(-3.0 * raw.mean())
+            scale = float(raw.mean() / INITIAL_LEVEL)
             if not np.isfinite(scale) or scale < MIN_HOLD_SCALE:
                 raise ValueError(
                     f"cannot calibrate {self.spec.name}'s T: initial frames score {raw.mean():.3g} against the goal "
-                    f"(need < {-MIN_HOLD_SCALE / 3:.3g}); the model sees no distance to the goal from the start "
+                    f"(need < {MIN_HOLD_SCALE * INITIAL_LEVEL:.3g}); the model sees no distance to the goal from the start "
                     "(check --goal-image and the reward run)"
                 )
             self.scale = scale
@@ -108,7 +108,7 @@ class RewardFunction:
         if name == "oracle":
             return env_reward.astype(np.float32)
         if name == "constant":
-            r = np.full(len(success), CONSTANT_LEVEL, np.float32)
+            r = np.full(len(success), INITIAL_LEVEL, np.float32)
         elif name in MODEL_REWARDS or name in BASELINE_REWARDS:
             r = self._raw(frames, start) / self.scale
         else:  # gail / airl / vice: all in the D term, added at sampling
