@@ -174,9 +174,9 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
         cmd += ["--init-temperature", str(a.init_temperature)]
     if a.noise_beta is not None:
         cmd += ["--noise-beta", str(a.noise_beta)]
-    from vidreward.rl_finetune.rewards import MODEL_REWARDS, RewardSpec
+    from vidreward.rl_finetune.rewards import FRAME_FREE_REWARDS, MODEL_REWARDS
 
-    if RewardSpec(reward).needs_frames:  # a model, a goal or D's positives: the simulator's own rewards need neither
+    if reward not in FRAME_FREE_REWARDS:  # a model, a goal or D's positives
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
     if a.reward_model is not None and reward in MODEL_REWARDS:
         cmd += ["--reward-model", a.reward_model]

@@ -38,9 +38,10 @@ def test_constant_is_the_distance_rewards_initial_level_and_needs_no_frames():
     hold = RewardFunction(RewardSpec("hold_r"), FakeHold(), np.full((8, 8, 3), 200, np.uint8))
     hold.calibrate(frames_of([50, 110]))
     initial = hold.base(frames_of([50, 110]), np.zeros(2), np.zeros(2, bool)).mean()
-    assert RewardFunction(RewardSpec("constant")).base(None, np.zeros(1), np.zeros(1, bool))[0] == pytest.approx(
-        initial
-    )
+    level = RewardFunction(RewardSpec("constant", plus_sparse=True)).base(None, np.zeros(1), np.zeros(1, bool))[0]
+    assert level == pytest.approx(initial)
+    with pytest.raises(ValueError, match="--reward constant pays nothing about the task by itself"):
+        RewardSpec("constant")  # without the success reward there is nothing to learn
 
 
 def test_plus_sparse_reaches_the_online_d_rewards_and_is_refused_without_a_learned_reward():

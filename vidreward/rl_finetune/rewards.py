@@ -36,6 +36,7 @@ MODEL_REWARDS = {"ranking": "ranking", "rank2reward": "ranking", "hold_r": "hold
 BASELINE_REWARDS = ("pixel", "random_encoder")  # untrained distances (vidreward.eval.baselines.BASELINES)
 DISTANCE_REWARDS = ("hold_r", "hold_c", *BASELINE_REWARDS)  # HOLD Eq. 4's form: T calibrated on the initial frames
 INITIAL_LEVEL = -1.0 / 3.0  # the distance rewards' mean on the initial frames once T is calibrated; ``constant``'s
+FRAME_FREE_REWARDS = ("sparse", "oracle", "constant")  # from the simulator alone: no frames, model or expert clips
 REWARDS = ("sparse", "oracle", "constant", "ranking", "rank2reward", "hold_r", "hold_c", "gail", "airl", "vice",
            *BASELINE_REWARDS)  # fmt: skip
 
@@ -53,6 +54,10 @@ class RewardSpec:
             raise ValueError(
                 f"--plus-sparse adds the success reward to a learned reward; --reward {self.name} has none"
             )
+        if self.name == "constant" and not self.plus_sparse:
+            raise ValueError(
+                "--reward constant pays nothing about the task by itself; it is a control for --plus-sparse"
+            )
 
     @property
     def uses_disc(self) -> bool:
@@ -65,7 +70,7 @@ class RewardSpec:
     @property
     def needs_frames(self) -> bool:
         """False for rewards computed from the simulator alone (no rendering needed to collect them)."""
-        return self.name not in ("sparse", "oracle", "constant")
+        return self.name not in FRAME_FREE_REWARDS
 
 
 MIN_HOLD_SCALE = 1e-3  # smallest T accepted: below it the initial frames are already "at the goal"
