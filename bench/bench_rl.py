@@ -291,11 +291,15 @@ def reward_models(cmd: list[str]) -> dict | None:
     return {"folder": str(path.relative_to(REPO)) if path.is_relative_to(REPO) else str(path), "best_pt_sha256": digest}
 
 
+def lock_path(work: Path) -> Path:
+    return work.parent / f"{work.name}.lock"
+
+
 def claim(work: Path) -> int | None:
     """Take ``work``'s lock (``<work>.lock``, the holder's pid) for this process: None when taken, else the pid of
     the live process that holds it (another ``bench_rl.py`` on the same results folder, which resumes the run
     itself). A lock whose process is gone is taken over."""
-    lock = work.parent / f"{work.name}.lock"
+    lock = lock_path(work)
     for _ in range(2):
         try:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
@@ -321,7 +325,7 @@ def claim(work: Path) -> int | None:
 
 
 def release(work: Path) -> None:
-    lock = work.parent / f"{work.name}.lock"
+    lock = lock_path(work)
     try:
         if int(lock.read_text().strip() or 0) == os.getpid():
             lock.unlink()
@@ -763,7 +767,7 @@ def main(argv: list[str] | None = None) -> None:
             label = f"{root.name} {task} {name} seed {seed}"
             holder = claim(work)
             if holder is not None:  # two lanes on one folder: the other one runs (or resumes) this cell
-                print(f"[{time.strftime('%H:%M:%S')}] {label}: run by pid {holder} ({work}.lock), skipped", flush=True)
+                print(f"[{time.strftime('%H:%M:%S')}] {label}: run by pid {holder} ({lock_path(work)}), skipped", flush=True)
                 continue
             if finished(evidence, a.steps):  # finished by the other lane between the two checks
                 release(work)
