@@ -767,7 +767,10 @@ def main(argv: list[str] | None = None) -> None:
             label = f"{root.name} {task} {name} seed {seed}"
             holder = claim(work)
             if holder is not None:  # two lanes on one folder: the other one runs (or resumes) this cell
-                print(f"[{time.strftime('%H:%M:%S')}] {label}: run by pid {holder} ({lock_path(work)}), skipped", flush=True)
+                print(
+                    f"[{time.strftime('%H:%M:%S')}] {label}: run by pid {holder} ({lock_path(work)}), skipped",
+                    flush=True,
+                )
                 continue
             if finished(evidence, a.steps):  # finished by the other lane between the two checks
                 release(work)
