@@ -8,8 +8,9 @@ continues from its checkpoint; run it in the background over several sittings (`
 
 Suites:
 
-- ``rewards``: ``vidreward rl`` (SAC from state) per task x reward x seed; ``hold_r``, ``hold_c`` and ``pixel`` add the
-  sparse reward (HOLD's setting), ``rank2reward`` is Eq. 5 with the online discriminator.
+- ``rewards``: ``vidreward rl`` (SAC from state) per task x reward x seed; the distances (``hold_r``, ``hold_c``,
+  ``pixel``, ``random_encoder``) and the ``constant`` control add the sparse reward (HOLD's setting),
+  ``rank2reward`` is Eq. 5 with the online discriminator.
 - ``agent``: the agent check: ``vidreward rl --agent sac`` beside stable-baselines3's SAC (``bench/sb3_sac.py``)
   with the dense reward, same env, budget, envs and evaluation.
 - ``summary``: only aggregate what is there (both suites).
@@ -174,13 +175,13 @@ def ours_command(task: str, reward: str, seed: int, a, work: Path) -> list[str]:
         cmd += ["--init-temperature", str(a.init_temperature)]
     if a.noise_beta is not None:
         cmd += ["--noise-beta", str(a.noise_beta)]
-    from vidreward.rl_finetune.rewards import FRAME_FREE_REWARDS, MODEL_REWARDS
+    from vidreward.rl_finetune.rewards import DISTANCE_REWARDS, FRAME_FREE_REWARDS, MODEL_REWARDS
 
     if reward not in FRAME_FREE_REWARDS:  # a model, a goal or D's positives
         cmd += ["--reward-run", a.reward_run, "--expert-shards", a.expert_shards]
     if a.reward_model is not None and reward in MODEL_REWARDS:
         cmd += ["--reward-model", a.reward_model]
-    if reward in ("hold_r", "hold_c", "pixel", "constant"):  # HOLD's setting, and the offset control beside it
+    if reward in (*DISTANCE_REWARDS, "constant"):  # HOLD's setting, and the offset control beside it
         cmd.append("--plus-sparse")
     return cmd + variant
 

@@ -159,6 +159,8 @@ def test_ours_command_passes_agent_options_only_when_asked(tmp_path, bench_rl):
     assert "--critic-layer-norm" in cmd and cmd[cmd.index("--init-temperature") + 1] == "0.01"
     assert cmd[cmd.index("--reward-model") + 1] == "hold_r-ens" and cmd[cmd.index("--noise-beta") + 1] == "1.0"
     assert "--reward-model" not in bench_rl.ours_command("drawer-close-v3", "pixel", 0, a, tmp_path)
+    cmd = bench_rl.ours_command("drawer-close-v3", "random_encoder", 0, a, tmp_path)  # HOLD's form, untrained encoder
+    assert "--plus-sparse" in cmd and "--reward-model" not in cmd and "--expert-shards" in cmd
     cmd = bench_rl.ours_command("drawer-close-v3", "constant", 0, a, tmp_path)  # the offset control: + sparse, no model
     assert "--plus-sparse" in cmd and "--reward-run" not in cmd and "--expert-shards" not in cmd
 
