@@ -6,7 +6,9 @@ frozen reward exactly as the RL stage would (same goal frame from the expert sha
 D term of Rank2Reward is left out: it changes during a run) and reports, per run and reward, the Spearman
 correlation with Meta-World's dense reward of the same transitions, pooled over the run and averaged within
 episodes (does the reward rise when the task's reward rises during one episode?), the same within-episode
-correlation with the hand's displacement from its start position (a progress shortcut), the AUROC of the reward
+correlation with the hand's displacement from its start position (a progress shortcut), the within-episode
+correlation with the dense reward on failing transitions only, over all episodes and over the run's first quarter of
+episodes (what the reward pays for before the policy finds the goal, when it decides exploration), the AUROC of the reward
 for transitions in a success state against the others (where the buffer holds both), and the share of transitions
 not in a success state that the reward rates at least as high as the expert's own final frames (the median reward of
 the last two frames of the task's expert clips, each scored with its clip's first frame as ``s_0``): states a
@@ -92,6 +94,13 @@ def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shar
     return cfg, data, scores
 
 
+def first_episodes(episode: np.ndarray, fraction: float = 0.25) -> np.ndarray:
+    """Per transition: whether its episode is among the first ``fraction`` of the run's episodes (ids count up in
+    collection order; at least one episode)."""
+    ids = np.unique(episode)
+    return np.isin(episode, ids[: max(1, int(len(ids) * fraction))])
+
+
 def hand_displacement(data: dict) -> np.ndarray:
     """Per transition: how far the hand (``next_state[:3]``) is from where it was at its episode's first step
     (``state[:3]`` of its earliest stored step), in metres. Expert clips all start from one hand pose, so a reward can
@@ -152,6 +161,8 @@ def analyse(
     cfg, data, scores = load_run(run, rewards, reward_run, expert_shards)
     env_r, episode, success = data["env_reward"], data["episode"], data["success"].astype(bool)
     disp = hand_displacement(data)
+    fail = ~success
+    early = fail & first_episodes(episode)
     if episodes is not None:
         episodes += episode_rows(cfg, data, scores)
     rows = []
@@ -163,6 +174,8 @@ def analyse(
                      "spearman_pooled": round(float(spearmanr(r, env_r).statistic), 3),
                      "spearman_within_episode": round(within_episode(r, env_r, episode), 3),
                      "displacement_within_episode": round(within_episode(r, disp, episode), 3),
+                     "failures_within_episode": round(within_episode(r[fail], env_r[fail], episode[fail]), 3),
+                     "failures_first_quarter": round(within_episode(r[early], env_r[early], episode[early]), 3),
                      "success_auroc": round(success_auroc(r, success), 3),
                      "goal_level": round(cfg["goal_level"][name], 4),
                      "failures_rated_at_goal": round(rated_at_goal(r, success, cfg["goal_level"][name]), 4)})  # fmt: skip
@@ -200,13 +213,15 @@ def main() -> None:
             w.writerows(table)
     head = (
         "| task | buffer collected under | seed | reward scored | model run | transitions | success frac | "
-        "Spearman vs dense, pooled | within episodes | vs hand displacement, within episodes | success AUROC | "
-        "failures rated at least the expert's final frames |"
+        "Spearman vs dense, pooled | within episodes | vs hand displacement, within episodes | within episodes, "
+        "failing states | the same, first quarter of episodes | success AUROC | failures rated at least the expert's "
+        "final frames |"
     )
-    lines = [head, "|" + "---|" * 12]
+    lines = [head, "|" + "---|" * 14]
     lines += [f"| {r['task']} | {r['collected_under']} | {r['seed']} | {r['reward']} | {r['model_run']} | {r['transitions']} | "
               f"{r['success_frac']} | {r['spearman_pooled']:.2f} | {r['spearman_within_episode']:.2f} | "
-              f"{r['displacement_within_episode']:.2f} | {r['success_auroc']:.2f} | {r['failures_rated_at_goal']:.3f} |"
+              f"{r['displacement_within_episode']:.2f} | {r['failures_within_episode']:.2f} | "
+              f"{r['failures_first_quarter']:.2f} | {r['success_auroc']:.2f} | {r['failures_rated_at_goal']:.3f} |"
               for r in rows]  # fmt: skip
     (a.output / "alignment.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -14,6 +14,12 @@ def test_within_episode_correlation(alignment):
     assert np.isnan(alignment.within_episode(np.ones(4), np.arange(4.0), np.zeros(4)))
 
 
+def test_first_episodes_marks_the_runs_first_quarter_of_episodes(alignment):
+    episode = np.repeat([3, 4, 5, 6, 7, 8, 9, 10], 2)
+    assert alignment.first_episodes(episode).tolist() == [True] * 4 + [False] * 12  # episodes 3 and 4 of 8
+    assert alignment.first_episodes(np.array([7, 7, 7])).all()  # one episode: itself
+
+
 def test_success_auroc(alignment):
     x = np.array([0.1, 0.5, 0.9, 0.9])
     assert alignment.success_auroc(x, np.array([False, False, True, True])) == pytest.approx(1.0)
@@ -45,6 +51,7 @@ def test_scores_a_real_runs_replay_frames_and_refuses_a_run_without_frames(tmp_p
     assert [r["reward"] for r in rows] == ["pixel", "random_encoder"] and rows[0]["collected_under"] == "pixel"
     assert all(r["model_run"] == "-" for r in rows)  # baselines: no trained run scored them
     assert all(r["transitions"] == 200 and -1.0 <= r["spearman_pooled"] <= 1.0 for r in rows)
+    assert all(np.isnan(r["failures_first_quarter"]) or -1 <= r["failures_first_quarter"] <= 1 for r in rows)
     assert all(0.0 <= r["failures_rated_at_goal"] <= 1.0 and r["goal_level"] <= 0.0 for r in rows)  # -distance
     # The run stored its collected reward (``base``: the pixel reward over HOLD's T, no sparse term here) in the
     # replay; rescoring its frames against the same goal must rank the transitions identically.
