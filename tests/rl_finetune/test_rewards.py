@@ -44,6 +44,15 @@ def test_constant_is_the_distance_rewards_initial_level_and_needs_no_frames():
         RewardSpec("constant")  # without the success reward there is nothing to learn
 
 
+def test_rl_config_takes_constant_with_plus_sparse_and_refuses_it_alone(tmp_path):
+    """The run's config validates the reward with its success term: constant + sparse is the control bench_rl runs."""
+    from vidreward.rl_finetune.loop import RLConfig
+
+    RLConfig(task="reach-v3", reward="constant", plus_sparse=True, output=tmp_path / "rl")
+    with pytest.raises(ValueError, match="--reward constant pays nothing"):
+        RLConfig(task="reach-v3", reward="constant", output=tmp_path / "rl")
+
+
 def test_plus_sparse_reaches_the_online_d_rewards_and_is_refused_without_a_learned_reward():
     succ = np.array([True, False])
     for name in ("gail", "airl", "vice"):

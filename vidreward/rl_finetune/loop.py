@@ -92,7 +92,7 @@ class RLConfig:
 
     def __post_init__(self) -> None:
         self.output = Path(self.output)
-        RewardSpec(self.reward)  # validates the name
+        spec = RewardSpec(self.reward, self.alpha, self.plus_sparse)  # validates the name and its success term
         if self.agent not in AGENTS:
             raise ValueError(f"--agent must be one of {', '.join(AGENTS)}, got {self.agent!r}")
         if self.steps < 1 or self.num_envs < 1 or self.horizon < 2:
@@ -127,7 +127,7 @@ class RLConfig:
         check_noise_beta(self.noise_beta)
         check_hold(self.expert_hold)
         check_grad_penalty(self.disc_grad_penalty)
-        uses_disc = RewardSpec(self.reward).uses_disc
+        uses_disc = spec.uses_disc
         if self.disc_grad_penalty and not uses_disc:
             raise ValueError(f"--disc-grad-penalty is for the rewards with an online D, not {self.reward}")
         if self.expert_hold and (not uses_disc or self.reward == "vice"):
