@@ -54,6 +54,7 @@ def test_summary_rows_intervals_and_versus(tmp_path, bench_rl):
     line = next(x for x in other.splitlines() if x.startswith("| calib-v3 | sparse |"))
     assert "— (1 seed)" not in line and line.endswith("| — | — | — |")
     assert (tmp_path / "curves.png").stat().st_size > 10_000
+    assert (tmp_path / "curves-vs-sparse.png").stat().st_size > 10_000  # each reward's own panel beside sparse
     with (tmp_path / "curves.csv").open() as f:
         points = {(r["task"], r["reward"], int(r["step"])): r for r in csv.DictReader(f)}
     p = points[("a-v3", "sparse", 7500)]  # 0.0, 0.1, 0.2: its IQM is the middle run
@@ -363,6 +364,15 @@ def test_a_folder_without_the_benchmark_tasks_still_gets_its_plot(tmp_path, benc
     bench_rl.summarise(tmp_path, bench_tasks=["drawer-close-v3", "faucet-close-v3"])
     assert (tmp_path / "curves.png").stat().st_size > 0
     assert "| door-close-v3 | rank2reward | 1 |" in (tmp_path / "summary.md").read_text()
+    assert not (tmp_path / "curves-vs-sparse.png").exists()  # no sparse run: nothing to set beside
+
+
+def test_every_reward_keeps_a_colour_of_its_own_and_the_reference_is_black(bench_rl):
+    names = [f"r{i}" for i in range(14)] + ["sparse"]
+    colour = bench_rl.reward_colours(names, "sparse")
+    assert colour["sparse"] == (0.0, 0.0, 0.0, 1.0)
+    assert len({colour[n] for n in names}) == len(names)  # 14 rewards, no colour used twice (tab10 had 10)
+    assert bench_rl.reward_colours(names, "sparse") == colour  # deterministic: the same names, the same colours
 
 
 def test_a_variant_of_out_of_range_values_is_refused_before_any_run(tmp_path, bench_rl, monkeypatch, capsys):
