@@ -15,7 +15,8 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_rl import DOCS, read_eval  # noqa: E402
+from bench_rl import DOCS  # noqa: E402
+from rl_summary import read_eval  # noqa: E402
 
 
 def cell(rows: list[dict]) -> str:

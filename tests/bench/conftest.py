@@ -1,6 +1,7 @@
 """The bench scripts are files, not package modules: fixtures load them by path."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def load_script(name: str):
+    if str(REPO / "bench") not in sys.path:  # a script imports its siblings (rl_summary, eval_table), as when run
+        sys.path.insert(0, str(REPO / "bench"))
     spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -18,6 +21,21 @@ def load_script(name: str):
 @pytest.fixture(scope="module")
 def bench_rl():
     return load_script("bench_rl")
+
+
+@pytest.fixture(scope="module")
+def rl_summary():
+    return load_script("rl_summary")
+
+
+@pytest.fixture(scope="module")
+def rl_plots():
+    return load_script("rl_plots")
+
+
+@pytest.fixture(scope="module")
+def rl_columns():
+    return load_script("rl_columns")
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +60,6 @@ def transfer_table():
 
 @pytest.fixture(scope="module")
 def quality_table():
-    import sys
-
-    sys.path.insert(0, str(REPO / "bench"))  # it imports its sibling eval_table, as when run as a script
     return load_script("quality_table")
 
 

@@ -1,4 +1,5 @@
-"""bench/bench_rl.py's aggregation: the summary table is recomputed from the runs' own eval.csv files."""
+"""bench/bench_rl.py (commands, locks, resume) and its aggregation (rl_summary.py, rl_plots.py): the summary
+table is recomputed from the runs' own eval.csv files."""
 
 import csv
 import json
@@ -21,24 +22,24 @@ def write_run(root: Path, task: str, reward: str, seed: int, success: list[float
     (d / "run.json").write_text("{}")
 
 
-def test_summary_rows_intervals_and_versus(tmp_path, bench_rl):
+def test_summary_rows_intervals_and_versus(tmp_path, rl_summary):
     for seed in range(3):
         write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0.1 * seed, 0.2])
         write_run(tmp_path, "a-v3", "hold_r", seed, [0, 0.5, 0.8, 0.9, 1.0])
         write_run(tmp_path, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])
         write_run(tmp_path, "b-v3", "hold_r", seed, [0, 0, 0.6, 0.6, 0.6 + 0.1 * seed])
     write_run(tmp_path, "calib-v3", "sparse", 0, [0, 0, 0, 0, 1.0])  # a calibration-only task
-    rows = {(r["task"], r["reward"]): r for r in bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])}
+    rows = {(r["task"], r["reward"]): r for r in rl_summary.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])}
     hr = rows[("a-v3", "hold_r")]
     assert hr["n_seeds"] == 3 and hr["budget"] == 10000 and hr["final_success_iqm"] == pytest.approx(1.0)
     assert (hr["steps_to_50"], hr["steps_to_80"]) == (2500, 5000)
     assert rows[("a-v3", "sparse")]["steps_to_50"] is None
     # "all" pools every run of the benchmark tasks (not the calibration task): IQM of the six final values.
     final = np.array([1.0, 1.0, 1.0, 0.6, 0.7, 0.8])
-    assert rows[("all", "hold_r")]["final_success_iqm"] == pytest.approx(bench_rl.iqm(final), abs=1e-3)
+    assert rows[("all", "hold_r")]["final_success_iqm"] == pytest.approx(rl_summary.iqm(final), abs=1e-3)
     lo, hi = rows[("all", "hold_r")]["ci_lo"], rows[("all", "hold_r")]["ci_hi"]
-    assert lo <= bench_rl.iqm(final) <= hi and hi <= 1.0
-    assert rows[("all", "sparse")]["final_success_iqm"] == pytest.approx(bench_rl.iqm([0.2] * 3 + [0] * 3), abs=1e-3)
+    assert lo <= rl_summary.iqm(final) <= hi and hi <= 1.0
+    assert rows[("all", "sparse")]["final_success_iqm"] == pytest.approx(rl_summary.iqm([0.2] * 3 + [0] * 3), abs=1e-3)
     # Each run's final value counts: the table on disk is the one returned.
     with (tmp_path / "summary.csv").open() as f:
         assert {(r["task"], r["reward"]) for r in csv.DictReader(f)} == set(rows)
@@ -63,34 +64,34 @@ def test_summary_rows_intervals_and_versus(tmp_path, bench_rl):
     assert points[("all", "hold_r", 10000)]["runs"] == "6"
 
 
-def test_first_step_tolerates_float_means(bench_rl):
+def test_first_step_tolerates_float_means(rl_summary):
     curve = np.array([0.0, (1 + 0.4 + 1) / 3, 1.0])
-    assert bench_rl.first_step([0, 10, 20], curve, 0.8) == 10
-    assert bench_rl.first_step([0, 10, 20], np.zeros(3), 0.5) is None
+    assert rl_summary.first_step([0, 10, 20], curve, 0.8) == 10
+    assert rl_summary.first_step([0, 10, 20], np.zeros(3), 0.5) is None
 
 
-def test_stratified_bootstrap_resamples_within_task(bench_rl):
+def test_stratified_bootstrap_resamples_within_task(rl_summary):
     # One run per task: every resample is the same set, so the interval collapses to the point estimate.
-    lo, hi = bench_rl.stratified_bootstrap_ci([np.array([0.2]), np.array([0.9])], reps=50)
-    assert lo == pytest.approx(hi) == pytest.approx(bench_rl.iqm([0.2, 0.9]))
+    lo, hi = rl_summary.stratified_bootstrap_ci([np.array([0.2]), np.array([0.9])], reps=50)
+    assert lo == pytest.approx(hi) == pytest.approx(rl_summary.iqm([0.2, 0.9]))
 
 
-def test_stratified_bootstrap_matches_rliable_per_resample(bench_rl):
+def test_stratified_bootstrap_matches_rliable_per_resample(rl_summary):
     # The vectorised IQM over resamples gives the interval that rliable's IQM of each resample in turn gives.
     per_task = [np.array([0.0, 0.3, 1.0]), np.array([0.1, 0.8, 0.9, 1.0]), np.array([0.5, 0.6])]
     rng = np.random.default_rng(3)
-    stats = [bench_rl.iqm(np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task])) for _ in range(200)]
+    stats = [rl_summary.iqm(np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task])) for _ in range(200)]
     expected = (np.percentile(stats, 2.5), np.percentile(stats, 97.5))
-    assert bench_rl.stratified_bootstrap_ci(per_task, reps=200, seed=3) == pytest.approx(expected)
+    assert rl_summary.stratified_bootstrap_ci(per_task, reps=200, seed=3) == pytest.approx(expected)
 
 
-def test_pooled_rows_compare_intervals_when_one_task_has_a_single_seed(tmp_path, bench_rl):
+def test_pooled_rows_compare_intervals_when_one_task_has_a_single_seed(tmp_path, rl_summary):
     for seed in range(3):
         write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0])
         write_run(tmp_path, "a-v3", "hold_r", seed, [0, 0.5, 0.8, 0.9, 1.0])
     write_run(tmp_path, "b-v3", "sparse", 0, [0, 0, 0, 0, 0])  # one seed each on the second task
     write_run(tmp_path, "b-v3", "hold_r", 0, [0, 0, 1.0, 1.0, 1.0])
-    bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
+    rl_summary.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
     table = (tmp_path / "summary.md").read_text().splitlines()
     b_row = next(x for x in table if x.startswith("| b-v3 | hold_r |"))
     assert b_row.endswith("| — (1 seed) | — |")  # one run per interval: not compared
@@ -98,7 +99,7 @@ def test_pooled_rows_compare_intervals_when_one_task_has_a_single_seed(tmp_path,
     assert "≥ 1 per task, 4 runs" in all_row and all_row.endswith("| yes | above | 2500 |")  # 4 pooled runs vs 4
 
 
-def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, bench_rl):
+def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, rl_summary):
     """hold_r with 3 runs on the task it solves and 2 on the one it fails would outweigh sparse's 3 and 3."""
     for seed in range(3):
         write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0.9, 0.9])
@@ -106,7 +107,7 @@ def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, bench_
         write_run(tmp_path, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])
     for seed in range(2):
         write_run(tmp_path, "b-v3", "hold_r", seed, [0, 0, 0, 0, 0])
-    bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
+    rl_summary.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
     table = (tmp_path / "summary.md").read_text().splitlines()
     all_row = next(x for x in table if x.startswith("| all | hold_r |"))
     assert "≥ 2 per task, 5 runs" in all_row and all_row.endswith("| — (unequal runs per task) | — | — |")
@@ -116,7 +117,7 @@ def test_pooled_rows_are_not_compared_when_runs_per_task_differ(tmp_path, bench_
     assert b_row.endswith("| no | overlap | never |")  # 2 seeds against 3 on one task: still compared
 
 
-def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, bench_rl):
+def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, bench_rl, rl_summary):
     """A run killed after its step-0 evaluation (eval.csv, no checkpoint.pt) is rerun with --resume, which
     `vidreward rl` needs to take the folder; its evidence is copied from the rerun's eval.csv."""
     import sys
@@ -138,7 +139,7 @@ def test_run_one_resumes_a_run_stopped_before_its_first_checkpoint(tmp_path, ben
         SimpleNamespace(steps=20, commit=False),
     )
     assert (work / "argv.txt").read_text().split() == ["vidreward", "--resume"]
-    rows = bench_rl.read_eval(evidence / "eval.csv")
+    rows = rl_summary.read_eval(evidence / "eval.csv")
     assert [r["step"] for r in rows] == [0, 20] and rows[-1]["success_rate"] == 0.5
     meta = json.loads((evidence / "run.json").read_text())
     assert meta["versions"]["machine"]["cpu"] and meta["versions"]["machine"]["cores"] >= 1
@@ -166,14 +167,14 @@ def test_ours_command_passes_agent_options_only_when_asked(tmp_path, bench_rl):
     assert "--plus-sparse" in cmd and "--reward-run" not in cmd and "--expert-shards" not in cmd
 
 
-def test_bands_apart_from_needs_every_later_evaluation_apart(bench_rl):
+def test_bands_apart_from_needs_every_later_evaluation_apart(rl_summary):
     """A band that separates at 5,000 steps, touches sparse's at 7,500 and separates again counts from 10,000 on."""
     steps = [0, 2500, 5000, 7500, 10000]
     hold = np.array([[0, 0, 0.9, 0.5, 1.0], [0, 0, 1.0, 0.6, 1.0], [0, 0, 0.9, 0.6, 0.9]])
     sparse = np.array([[0, 0, 0.1, 0.5, 0.2], [0, 0, 0.0, 0.5, 0.1], [0, 0, 0.1, 0.6, 0.0]])
-    curves = {("t", r): bench_rl.curve_row("t", r, [m], steps)[1] for r, m in (("hold_r", hold), ("sparse", sparse))}
-    assert bench_rl.bands_apart_from(curves, "t", "hold_r", "sparse") == 10000
-    assert bench_rl.bands_apart_from(curves, "t", "sparse", "hold_r") is None
+    curves = {("t", r): rl_summary.curve_row("t", r, [m], steps)[1] for r, m in (("hold_r", hold), ("sparse", sparse))}
+    assert rl_summary.bands_apart_from(curves, "t", "hold_r", "sparse") == 10000
+    assert rl_summary.bands_apart_from(curves, "t", "sparse", "hold_r") is None
 
 
 def test_a_finished_cell_of_another_agent_setting_is_refused_not_counted(tmp_path, bench_rl):
@@ -200,12 +201,12 @@ def test_an_out_of_range_noise_beta_is_refused_before_any_run(tmp_path, bench_rl
     assert not any(tmp_path.iterdir())
 
 
-def test_every_agent_folder_sets_our_sac_beside_sb3s(tmp_path, bench_rl):
+def test_every_agent_folder_sets_our_sac_beside_sb3s(tmp_path, rl_summary):
     for folder in ("rl-agent", "rl-pink-agent"):
         for seed in range(2):
             write_run(tmp_path / folder, "a-v3", "sb3", seed, [0, 0, 0, 0.5, 0.5])
             write_run(tmp_path / folder, "a-v3", "vidreward", seed, [0, 0, 0.5, 1.0, 1.0])
-        bench_rl.summarise(tmp_path / folder, bench_tasks=["a-v3"])
+        rl_summary.summarise(tmp_path / folder, bench_tasks=["a-v3"])
         md = (tmp_path / folder / "summary.md").read_text()
         assert "| task | agent |" in md and "IQM above sb3's at every evaluation" in md
         assert "| a-v3 | vidreward | 2 | 10000 | 1.00 [1.00, 1.00] |" in md and "| yes | above |" in md
@@ -223,7 +224,7 @@ def test_the_oracle_run_is_shared_by_paired_agent_and_rewards_folders(bench_rl):
     assert w("rl-pink-agent", "agent", "a-v3", 0) != w("rl", "rewards", "a-v3", 0)
 
 
-def test_a_finished_work_folder_of_other_agent_settings_is_not_copied(tmp_path, bench_rl):
+def test_a_finished_work_folder_of_other_agent_settings_is_not_copied(tmp_path, bench_rl, rl_summary):
     """The other suite's finished oracle run is copied only when it ran under the same learner settings."""
     from types import SimpleNamespace
 
@@ -243,7 +244,7 @@ def test_a_finished_work_folder_of_other_agent_settings_is_not_copied(tmp_path, 
         bench_rl.run_one(cmd[:4], work, evidence, "t", a)
     assert not evidence.exists()
     bench_rl.run_one(cmd, work, evidence, "t", a)
-    assert bench_rl.read_eval(evidence / "eval.csv")[-1]["success_rate"] == 0.5
+    assert rl_summary.read_eval(evidence / "eval.csv")[-1]["success_rate"] == 0.5
     (work / "config.yaml").write_text(yaml.safe_dump({k: v for k, v in cfg.items() if k != "noise_beta"}))
     with pytest.raises(SystemExit, match=r"--noise-beta 0.0 -> 1.0"):  # a config from before the field: white
         bench_rl.run_one(cmd, work, evidence, "t", a)
@@ -271,7 +272,7 @@ def test_an_sb3_flag_left_out_reads_sb3_sacs_own_default(tmp_path, bench_rl, sb3
         bench_rl.check_same_learner(ev, ["python", "bench/sb3_sac.py", "--horizon", str(horizon + 50)])
 
 
-def test_summary_puts_rank2reward_beside_gail(tmp_path, bench_rl):
+def test_summary_puts_rank2reward_beside_gail(tmp_path, rl_summary):
     for seed in range(3):
         write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0.2])
         write_run(tmp_path, "a-v3", "gail", seed, [0, 0, 0, 0, 0])
@@ -279,7 +280,7 @@ def test_summary_puts_rank2reward_beside_gail(tmp_path, bench_rl):
         write_run(tmp_path, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])
         write_run(tmp_path, "b-v3", "gail", seed, [0, 0.5, 0.5, 0.5, 0.5])
         write_run(tmp_path, "b-v3", "rank2reward", seed, [0, 0, 0, 0.1, 0.1])
-    bench_rl.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
+    rl_summary.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
     table = (tmp_path / "summary.md").read_text().split("rank2reward against gail")[1]
     a = next(x for x in table.splitlines() if x.startswith("| a-v3 |"))
     assert a == "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.00 | yes | yes | above |"
@@ -288,14 +289,16 @@ def test_summary_puts_rank2reward_beside_gail(tmp_path, bench_rl):
     assert any(x.startswith("| all |") for x in table.splitlines())
 
 
-def test_summary_has_no_rank2reward_table_without_both(tmp_path, bench_rl):
+def test_summary_has_no_rank2reward_table_without_both(tmp_path, rl_summary):
     write_run(tmp_path, "a-v3", "sparse", 0, [0, 0.2])
     write_run(tmp_path, "a-v3", "gail", 0, [0, 0.1])
-    bench_rl.summarise(tmp_path)
+    rl_summary.summarise(tmp_path)
     assert "against gail" not in (tmp_path / "summary.md").read_text()
 
 
-def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(tmp_path, bench_rl):
+def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(
+    tmp_path, bench_rl, rl_summary, rl_columns
+):
     from argparse import Namespace
 
     a = Namespace(steps=1000, eval_every=500, eval_episodes=2, horizon=150, utd=0.5, reward_run="runs/x",
@@ -304,29 +307,29 @@ def test_a_hold_variant_runs_its_reward_with_expert_hold_in_a_folder_of_its_own(
     cmd = bench_rl.ours_command("door-close-v3", "rank2reward-hold0.5", 0, a, tmp_path)
     assert cmd[cmd.index("--reward") + 1] == "rank2reward" and cmd[cmd.index("--expert-hold") + 1] == "0.5"
     assert "--expert-hold" not in bench_rl.ours_command("door-close-v3", "rank2reward", 0, a, tmp_path)
-    assert bench_rl.reward_variant("hold_r-hold0.5") == ("hold_r-hold0.5", [])  # no D: no variant
-    assert bench_rl.reward_variant("gail-hold0.5-gp10") == (
+    assert rl_columns.reward_variant("hold_r-hold0.5") == ("hold_r-hold0.5", [])  # no D: no variant
+    assert rl_columns.reward_variant("gail-hold0.5-gp10") == (
         "gail",
         ["--expert-hold", "0.5", "--disc-grad-penalty", "10"],
     )
-    assert bench_rl.reward_variant("gail-gp10") == ("gail", ["--disc-grad-penalty", "10"])
-    assert bench_rl.reward_variant("gail-gp10-hold0.5") == ("gail-gp10-hold0.5", [])  # one order only
-    assert bench_rl.reward_variant("gail-hold0.5-gp10-sparse") == (
+    assert rl_columns.reward_variant("gail-gp10") == ("gail", ["--disc-grad-penalty", "10"])
+    assert rl_columns.reward_variant("gail-gp10-hold0.5") == ("gail-gp10-hold0.5", [])  # one order only
+    assert rl_columns.reward_variant("gail-hold0.5-gp10-sparse") == (
         "gail",
         ["--expert-hold", "0.5", "--disc-grad-penalty", "10", "--plus-sparse"],
     )
     cmd = bench_rl.ours_command("door-close-v3", "gail-sparse", 0, a, tmp_path)
     assert cmd[cmd.index("--reward") + 1] == "gail" and cmd.count("--plus-sparse") == 1
-    assert bench_rl.reward_variant("gail-sparse-gp10") == ("gail-sparse-gp10", [])  # -sparse comes last
-    assert bench_rl.variant_parent("gail-hold0.5-gp10-sparse") == "gail-hold0.5-gp10"
-    assert bench_rl.variant_parent("gail-hold0.5-gp10") == "gail"
+    assert rl_columns.reward_variant("gail-sparse-gp10") == ("gail-sparse-gp10", [])  # -sparse comes last
+    assert rl_columns.variant_parent("gail-hold0.5-gp10-sparse") == "gail-hold0.5-gp10"
+    assert rl_columns.variant_parent("gail-hold0.5-gp10") == "gail"
     for seed in range(2):
         write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0.2])
         write_run(tmp_path, "a-v3", "rank2reward", seed, [0, 0.2, 0.6, 0.0, 0.0])
         write_run(tmp_path, "a-v3", "rank2reward-hold0.5", seed, [0, 0.2, 0.6, 0.8, 1.0])
         write_run(tmp_path, "a-v3", "gail-hold0.5", seed, [0, 0, 0, 0.5, 0.5])
         write_run(tmp_path, "a-v3", "gail-hold0.5-sparse", seed, [0, 0, 0.5, 0.5, 1.0])
-    bench_rl.summarise(tmp_path, bench_tasks=["a-v3"])
+    rl_summary.summarise(tmp_path, bench_tasks=["a-v3"])
     md = (tmp_path / "summary.md").read_text()
     assert "| a-v3 | rank2reward-hold0.5 | 2 |" in md
     plain = md.split("rank2reward-hold0.5 against rank2reward")[1].split("\n\n")[1]
@@ -359,20 +362,20 @@ def test_run_json_names_the_frozen_model_a_run_read(tmp_path, bench_rl, monkeypa
     assert bench_rl.reward_models(["python", "-m", "vidreward", "rl", "--reward", "sparse"]) is None
 
 
-def test_a_folder_without_the_benchmark_tasks_still_gets_its_plot(tmp_path, bench_rl):
+def test_a_folder_without_the_benchmark_tasks_still_gets_its_plot(tmp_path, rl_summary):
     write_run(tmp_path, "door-close-v3", "rank2reward", 0, [0, 0.3, 0, 0, 0])
-    bench_rl.summarise(tmp_path, bench_tasks=["drawer-close-v3", "faucet-close-v3"])
+    rl_summary.summarise(tmp_path, bench_tasks=["drawer-close-v3", "faucet-close-v3"])
     assert (tmp_path / "curves.png").stat().st_size > 0
     assert "| door-close-v3 | rank2reward | 1 |" in (tmp_path / "summary.md").read_text()
     assert not (tmp_path / "curves-vs-sparse.png").exists()  # no sparse run: nothing to set beside
 
 
-def test_every_reward_keeps_a_colour_of_its_own_and_the_reference_is_black(bench_rl):
+def test_every_reward_keeps_a_colour_of_its_own_and_the_reference_is_black(rl_plots):
     names = [f"r{i}" for i in range(14)] + ["sparse"]
-    colour = bench_rl.reward_colours(names, "sparse")
+    colour = rl_plots.reward_colours(names, "sparse")
     assert colour["sparse"] == (0.0, 0.0, 0.0, 1.0)
     assert len({colour[n] for n in names}) == len(names)  # 14 rewards, no colour used twice (tab10 had 10)
-    assert bench_rl.reward_colours(names, "sparse") == colour  # deterministic: the same names, the same colours
+    assert rl_plots.reward_colours(names, "sparse") == colour  # deterministic: the same names, the same colours
 
 
 def test_a_variant_of_out_of_range_values_is_refused_before_any_run(tmp_path, bench_rl, monkeypatch, capsys):
@@ -388,14 +391,14 @@ def test_a_variant_of_out_of_range_values_is_refused_before_any_run(tmp_path, be
     assert not any(tmp_path.iterdir())
 
 
-def test_a_reference_folder_fills_the_cells_a_study_lacks_and_says_so(tmp_path, bench_rl):
+def test_a_reference_folder_fills_the_cells_a_study_lacks_and_says_so(tmp_path, rl_summary):
     study, ref = tmp_path / "study", tmp_path / "main"
     for seed in range(3):
         write_run(study, "a-v3", "rank2reward", seed, [0, 0.5, 0.8, 0.9, 1.0])
         write_run(ref, "a-v3", "sparse", seed, [0, 0, 0, 0.1 * seed, 0.2])
         write_run(ref, "a-v3", "rank2reward", seed, [0, 0, 0, 0, 0])  # the study has this cell: its own counts
         write_run(ref, "b-v3", "sparse", seed, [0, 0, 0, 0, 0])  # a task the study did not run: left out
-    rows = {(r["task"], r["reward"]): r for r in bench_rl.summarise(study, reference=ref)}
+    rows = {(r["task"], r["reward"]): r for r in rl_summary.summarise(study, reference=ref)}
     assert set(rows) == {("a-v3", "rank2reward"), ("a-v3", "sparse")}
     assert rows[("a-v3", "rank2reward")]["final_success_iqm"] == pytest.approx(1.0)
     assert (rows[("a-v3", "rank2reward")]["source"], rows[("a-v3", "sparse")]["source"]) == ("", "main")
@@ -405,9 +408,9 @@ def test_a_reference_folder_fills_the_cells_a_study_lacks_and_says_so(tmp_path, 
     assert "Read from `docs/results/main` (runs of that folder, not this one's): a-v3 sparse." in table
     assert not (study / "a-v3" / "sparse").exists()  # nothing copied
     write_run(ref, "a-v3", "gail", 0, [0, 0, 0, 0, 0])
-    rows = {(r["task"], r["reward"]) for r in bench_rl.summarise(study, reference=ref, reference_rewards=["sparse"])}
+    rows = {(r["task"], r["reward"]) for r in rl_summary.summarise(study, reference=ref, reference_rewards=["sparse"])}
     assert rows == {("a-v3", "rank2reward"), ("a-v3", "sparse")}  # only the rewards asked for
-    bench_rl.summarise(study)  # without the reference: only the study's own runs, no source column
+    rl_summary.summarise(study)  # without the reference: only the study's own runs, no source column
     with (study / "summary.csv").open() as f:
         got = list(csv.DictReader(f))
     assert [(r["task"], r["reward"]) for r in got] == [("a-v3", "rank2reward")] and "source" not in got[0]

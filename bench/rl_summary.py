@@ -1,0 +1,276 @@
+"""The RL benchmark's aggregation: summary.csv, summary.md, curves.csv and the plots of one results folder,
+recomputed from its runs' own ``eval.csv`` files.
+
+Aggregation: the interquartile mean over runs (``rliable.metrics.aggregate_iqm``) with a 95 % stratified bootstrap
+interval (runs resampled with replacement within each task, as ``rliable.library.StratifiedBootstrap``; that class
+is not used because its ``arch`` dependency does not import with pandas 3). ``bench_rl.py summary`` runs it.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+from rl_columns import is_variant, reward_variant, variant_parent
+from rl_plots import plot, plot_against
+
+
+def read_eval(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return [{k: float(v) for k, v in r.items() if k in ("step", "success_rate", "return_env", "episodes")}
+                for r in csv.DictReader(f)]  # fmt: skip
+
+
+def iqm(x: np.ndarray) -> float:
+    from rliable import metrics
+
+    return float(metrics.aggregate_iqm(np.asarray(x, float).reshape(-1, 1)))
+
+
+def stratified_bootstrap_ci(per_task: list[np.ndarray], reps: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95 % percentile interval of the IQM over all runs of all tasks; ``per_task`` holds each task's run scores,
+    and runs are resampled with replacement within each task (rliable's stratified bootstrap)."""
+    from scipy.stats import trim_mean
+
+    rng = np.random.default_rng(seed)
+    # The draws in the order of one resample at a time; the IQM (rliable's: a 25 % trimmed mean) of all resamples
+    # in one call, since a call per resample cost most of a summary's minutes.
+    samples = np.stack([np.concatenate([x[rng.integers(0, len(x), len(x))] for x in per_task]) for _ in range(reps)])
+    stats = trim_mean(samples.astype(float), 0.25, axis=1)
+    return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
+
+
+def collect(root: Path) -> dict[tuple[str, str], list[list[dict]]]:
+    groups: dict[tuple[str, str], list[list[dict]]] = {}
+    for ev in sorted(root.glob("*/*/seed*/eval.csv")):
+        task, reward = ev.parts[-4], ev.parts[-3]
+        rows = read_eval(ev)
+        if rows:
+            groups.setdefault((task, reward), []).append(rows)
+    return groups
+
+
+def first_step(steps: list[float], curve: np.ndarray, level: float) -> int | None:
+    hit = np.flatnonzero(curve >= level - 1e-9)  # (1 + 0.4 + 1) / 3 is 0.7999... in floats
+    return int(steps[hit[0]]) if len(hit) else None
+
+
+def success_matrix(runs: list[list[dict]], steps: list[float], key: str = "success_rate") -> np.ndarray:
+    """(runs, steps) success rates (or another eval.csv column, ``key``) at ``steps``."""
+    return np.array([[next(r[key] for r in rows if r["step"] == s) for s in steps] for rows in runs])
+
+
+def final_return(runs: list[list[dict]], steps: list[float]) -> dict:
+    """IQM and 95 % bootstrap interval of the evaluation episodes' env return at the last shared step: where no
+    reward succeeds, whether a reward moves the policy toward the task (Meta-World's dense reward) or away."""
+    last = success_matrix(runs, steps[-1:], "return_env")[:, 0]
+    lo, hi = stratified_bootstrap_ci([last])
+    return {"final_return_iqm": round(iqm(last), 1), "return_ci_lo": round(lo, 1), "return_ci_hi": round(hi, 1)}
+
+
+def curve_row(task: str, reward: str, per_task: list[np.ndarray], steps: list[float]) -> tuple[dict, tuple]:
+    """The summary row and the IQM curve with its 95 % band of one reward on one task (or on all tasks together:
+    ``per_task`` then holds one (runs, steps) matrix per task); the curve carries the runs per task."""
+    curve = np.array([iqm(np.concatenate([m[:, j] for m in per_task])) for j in range(len(steps))])
+    band = np.array([stratified_bootstrap_ci([m[:, j] for m in per_task], seed=j) for j in range(len(steps))])
+    lo, hi = stratified_bootstrap_ci([m[:, -1] for m in per_task])
+    runs = tuple(len(m) for m in per_task)
+    row = {"task": task, "reward": reward, "n_seeds": sum(runs) if task != "all" else min(runs),
+           "budget": int(steps[-1]), "final_success_iqm": round(curve[-1], 3), "ci_lo": round(lo, 3),
+           "ci_hi": round(hi, 3), "steps_to_50": first_step(steps, curve, 0.5), "steps_to_80": first_step(steps, curve, 0.8)}  # fmt: skip
+    return row, (steps, curve, band, runs)
+
+
+def versus(curves: dict, rows: dict, task: str, reward: str, against: str) -> tuple[str, str, str]:
+    """The issue's two tests of a reward against the reference (``sparse``; ``sb3`` in the agent suite) on one task:
+    is its IQM curve above the reference's at every shared evaluation from the midpoint of the budget on, and do
+    the final 95 % intervals not overlap (``above``/``below``/``overlap``)? Third: the step from which its 95 % band
+    stays above the reference's (``bands_apart_from``; ``never``), where intervals are compared at all."""
+    if reward == against or (task, against) not in curves:
+        return "—", "—", "—"
+    (s_a, c_a, _, k_a), (s_b, c_b, _, k_b) = curves[(task, reward)], curves[(task, against)]
+    shared = sorted(set(s_a) & set(s_b))
+    if not shared:  # the agent suite: evaluations at different steps (episode boundaries vs exact multiples)
+        return "— (different eval steps)", "—", "—"
+    if (
+        task == "all" and k_a != k_b
+    ):  # pooled over tasks, runs per task differ: the pooled IQMs weight the tasks differently
+        return "— (unequal runs per task)", "—", "—"
+    half = [x for x in shared if x >= shared[-1] / 2]
+    above = all(c_a[s_a.index(x)] > c_b[s_b.index(x)] for x in half)
+    a, b = rows[(task, reward)], rows[(task, against)]
+    if min(sum(k_a), sum(k_b)) < 2:  # runs behind each interval (all: pooled)
+        return ("yes" if above else "no"), "— (1 seed)", "—"
+    apart = "above" if a["ci_lo"] > b["ci_hi"] else "below" if a["ci_hi"] < b["ci_lo"] else "overlap"
+    since = bands_apart_from(curves, task, reward, against)
+    return ("yes" if above else "no"), apart, ("never" if since is None else str(since))
+
+
+def bands_apart_from(curves: dict, task: str, reward: str, against: str) -> int | None:
+    """The first shared evaluation step from which ``reward``'s 95 % band lies above ``against``'s at every later
+    evaluation to the end of the budget (None: not even at the last one)."""
+    (s_a, _, b_a, _), (s_b, _, b_b, _) = curves[(task, reward)], curves[(task, against)]
+    shared = sorted(set(s_a) & set(s_b))
+    first = None
+    for x in reversed(shared):
+        if b_a[s_a.index(x), 0] <= b_b[s_b.index(x), 1]:
+            break
+        first = int(x)
+    return first
+
+
+def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against: str) -> list[str]:
+    """summary.md's lines comparing ``reward`` with ``against`` head to head (the issue's "rank2reward at least
+    matches gail") on every task both ran: final IQMs, the mean IQM over the shared evaluations (the area under the
+    curve), whether ``reward``'s final IQM is at least ``against``'s, and ``versus``'s two interval tests."""
+    out = []
+    for task in tasks:
+        if (task, reward) not in curves or (task, against) not in curves:
+            continue
+        (s_a, c_a, _, _), (s_b, c_b, _, _) = curves[(task, reward)], curves[(task, against)]
+        shared = sorted(set(s_a) & set(s_b))
+        if not shared:
+            continue
+        auc_a = float(np.mean([c_a[s_a.index(x)] for x in shared]))
+        auc_b = float(np.mean([c_b[s_b.index(x)] for x in shared]))
+        a, b = rows[(task, reward)], rows[(task, against)]
+        above, apart, _ = versus(curves, rows, task, reward, against)
+        matches = "yes" if a["final_success_iqm"] >= b["final_success_iqm"] else "no"
+        out.append(f"| {task} | {a['final_success_iqm']:.2f} [{a['ci_lo']:.2f}, {a['ci_hi']:.2f}] | "
+                   f"{b['final_success_iqm']:.2f} [{b['ci_lo']:.2f}, {b['ci_hi']:.2f}] | {auc_a:.2f} / {auc_b:.2f} | "
+                   f"{matches} | {above} | {apart} |")  # fmt: skip
+    if not out:
+        return []
+    return ["", f"{reward} against {against} (the tasks both ran, the same budget; seeds as run, see the seeds column above):", "",
+            f"| task | {reward} final IQM [95 % CI] | {against} final IQM [95 % CI] | mean IQM over the evaluations "
+            f"({reward} / {against}) | {reward}'s final IQM at least {against}'s | IQM above {against}'s at every "
+            f"evaluation from the midpoint | final 95 % CIs apart from {against}'s |",
+            "|---|---|---|---|---|---|---|", *out]  # fmt: skip
+
+
+def write_curves(curves: dict, path: Path) -> None:
+    """Every IQM curve point with its 95 % band and runs: the numbers behind curves.png."""
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["task", "reward", "step", "runs", "success_iqm", "band_lo", "band_hi"])
+        for (task, reward), (steps, curve, band, runs) in sorted(curves.items()):
+            for j, step in enumerate(steps):
+                w.writerow([task, reward, int(step), sum(runs), round(float(curve[j]), 3), round(float(band[j, 0]), 3),
+                            round(float(band[j, 1]), 3)])  # fmt: skip
+
+
+def with_reference(
+    groups: dict, reference: Path, rewards: list[str] | None = None
+) -> tuple[dict, list[tuple[str, str]]]:
+    """``groups`` plus the (task, reward) cells of ``reference`` (another results folder) that ``groups`` lacks, for
+    the tasks ``groups`` ran (and only ``rewards``, if given): e.g. a study of one reward model sets the main
+    benchmark's sparse runs beside its own without copying their files. Returns the merged groups and the cells
+    read from ``reference``."""
+    tasks = {t for t, _ in groups}
+    extra = {
+        k: v
+        for k, v in collect(reference).items()
+        if k[0] in tasks and k not in groups and (rewards is None or k[1] in rewards)
+    }
+    return groups | extra, sorted(extra)
+
+
+def source(reference: Path | None, cells: list[tuple[str, str]], borrowed: list[tuple[str, str]]) -> dict:
+    """summary.csv's ``source`` column (only with a reference folder): the folder a row's runs were read from,
+    empty for this folder's own, ``mixed`` for an ``all`` row that pools both."""
+    if reference is None:
+        return {}
+    n = sum(c in borrowed for c in cells)
+    return {"source": "" if n == 0 else reference.name if n == len(cells) else f"mixed ({reference.name})"}
+
+
+def summarise(
+    root: Path,
+    budget: int | None = None,
+    bench_tasks: list[str] | None = None,
+    reference: Path | None = None,
+    reference_rewards: list[str] | None = None,
+) -> list[dict]:
+    """summary.csv, summary.md and curves.png (the benchmark tasks and ``all``) of every run under ``root``; runs
+    are cut at ``budget`` and only steps every seed of a (task, reward) has reached count. A reward run on every one of ``bench_tasks``
+    (default: every task there) also gets an ``all`` row: the IQM over all its runs of those tasks (rliable's
+    aggregate), at the steps they share; calibration-only tasks then stay out of it. With ``reference`` (another
+    results folder), the cells of ``root``'s tasks that ``root`` lacks (of ``reference_rewards``, default every
+    reward) are read from there, and the table says so
+    (``source`` column of summary.csv, a line under summary.md's table)."""
+    groups, borrowed = collect(root), []
+    if reference is not None:
+        groups, borrowed = with_reference(groups, reference, reference_rewards)
+    out, curves, mats = [], {}, {}
+    for (task, reward), runs in sorted(groups.items()):
+        steps = sorted(set.intersection(*[{r["step"] for r in rows} for rows in runs]))
+        if budget is not None:
+            steps = [s for s in steps if s <= budget]
+        mats[(task, reward)] = (steps, success_matrix(runs, steps))
+        row, curves[(task, reward)] = curve_row(task, reward, [mats[(task, reward)][1]], steps)
+        out.append(row | final_return(runs, steps) | source(reference, [(task, reward)], borrowed))
+    tasks = sorted(bench_tasks or {t for t, _ in groups})
+    for reward in sorted({r for _, r in groups}):
+        if len(tasks) < 2 or any((t, reward) not in mats for t in tasks):
+            continue
+        steps = sorted(set.intersection(*[set(mats[(t, reward)][0]) for t in tasks]))
+        if not steps:
+            continue
+        per_task = [mats[(t, reward)][1][:, [mats[(t, reward)][0].index(s) for s in steps]] for t in tasks]
+        row, curves[("all", reward)] = curve_row("all", reward, per_task, steps)
+        returns = dict.fromkeys(("final_return_iqm", "return_ci_lo", "return_ci_hi"))  # returns: per task only
+        out.append(row | returns | source(reference, [(t, reward) for t in tasks], borrowed))
+    if not out:
+        return out
+    with (root / "summary.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(out[0]))
+        w.writeheader()
+        w.writerows(out)
+    agent_suite = root.name == "rl-agent" or root.name.endswith("-agent")  # e.g. rl-pink-agent
+    against = "sb3" if agent_suite else "sparse"
+    name = "agent" if agent_suite else "reward"
+    lines = [f"| task | {name} | seeds | budget | final success IQM [95 % CI] | final env return IQM [95 % CI] | "
+             f"steps to 50 % | steps to 80 % | "
+             f"IQM above {against}'s at every evaluation from the midpoint | final 95 % CIs apart from {against}'s | "
+             f"95 % bands above {against}'s from step to the end |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    by_key = {(r["task"], r["reward"]): r for r in out}
+    header, rest = lines[:], []
+    for r in out:
+        s50, s80 = (r[k] if r[k] is not None else "> budget" for k in ("steps_to_50", "steps_to_80"))
+        seeds = (
+            r["n_seeds"]
+            if r["task"] != "all"
+            else f"≥ {r['n_seeds']} per task, {sum(curves[('all', r['reward'])][3])} runs"
+        )
+        above, apart, since = versus(curves, by_key, r["task"], r["reward"], against)
+        ret = (
+            "—"
+            if r["final_return_iqm"] is None or np.isnan(r["final_return_iqm"])
+            else (f"{r['final_return_iqm']:.0f} [{r['return_ci_lo']:.0f}, {r['return_ci_hi']:.0f}]")
+        )
+        line = (f"| {r['task']} | {r['reward']} | {seeds} | {r['budget']} | {r['final_success_iqm']:.2f} "
+                f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}] | {ret} | {s50} | {s80} | {above} | {apart} | {since} |")  # fmt: skip
+        (lines if r["task"] in tasks or r["task"] == "all" else rest).append(line)
+    if borrowed:
+        cells = ", ".join(f"{t} {r}" for t, r in borrowed)
+        lines += ["", f"Read from `docs/results/{reference.name}` (runs of that folder, not this one's): {cells}."]
+    if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
+        lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
+    lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")
+    for variant in sorted({r for _, r in groups if is_variant(r)}):  # each against its parent, and gail's
+        base = reward_variant(variant)[0]
+        lines += pair_table(curves, by_key, [*tasks, "all"], variant, variant_parent(variant))
+        if base == "rank2reward":
+            lines += pair_table(curves, by_key, [*tasks, "all"], variant, "gail" + variant.removeprefix(base))
+    (root / "summary.md").write_text("\n".join(lines) + "\n")
+    write_curves(curves, root / "curves.csv")
+    # the benchmark tasks' curves; a folder that ran none of them (e.g. a study on one task) plots what it ran
+    shown = {k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"} or curves
+    plot(shown, root / "curves.png", against)
+    verdicts = {k: versus(curves, by_key, *k, against)[1] for k in shown}
+    plot_against(shown, verdicts, root / f"curves-vs-{against}.png", against)
+    return out
