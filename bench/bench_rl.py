@@ -27,6 +27,8 @@ Evidence, small and plain, committed (``--commit`` commits each finished run's f
     docs/results/rl/summary.md, curves.png             the table and the per-task IQM curves with 95 % bands
     docs/results/rl/curves-vs-sparse.png               each reward against sparse, one panel per reward and task
     docs/results/rl/curves.csv                         task, reward, step, runs, success_iqm, band_lo, band_hi
+    docs/results/rl/improvement.csv                    task, reward, against, runs, against_runs, p_improve, ci_lo,
+                                                       ci_hi: rliable's probability of improvement in final success
 
 (``docs/results/rl-agent/`` for the agent suite.) Aggregation (rliable's IQM with stratified bootstrap intervals) and
 figures: ``rl_summary.py``, ``rl_plots.py``; reward column names: ``rl_columns.py``. Run folders (checkpoints,
@@ -448,6 +450,7 @@ def main(argv: list[str] | None = None) -> None:
                         root / "curves.csv",
                         root / "curves.png",
                         *root.glob("curves-vs-*.png"),
+                        *root.glob("improvement.csv"),
                     ],
                     f"bench-rl: {root.name} summary",
                 )

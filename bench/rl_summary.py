@@ -151,6 +151,65 @@ def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against:
             "|---|---|---|---|---|---|---|", *out]  # fmt: skip
 
 
+def improvement_probability(xs: list[np.ndarray], ys: list[np.ndarray]) -> float:
+    """rliable's probability of improvement of X over Y: per task the share of (X run, Y run) pairs where X scores
+    higher, ties counting half (the Mann-Whitney U over nx * ny), then the mean over tasks. ``xs``/``ys`` hold each
+    task's run scores; unlike rliable's matrix form the runs may differ per task and between X and Y."""
+    return float(np.mean([pair_wins(x[None], y[None])[0] for x, y in zip(xs, ys)]))
+
+
+def pair_wins(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per row of (reps, nx) and (reps, ny) score samples: P(X > Y) + P(X = Y) / 2 over all pairs."""
+    d = x[:, :, None] - y[:, None, :]
+    return (d > 0).mean(axis=(1, 2)) + 0.5 * (d == 0).mean(axis=(1, 2))
+
+
+def improvement_ci(xs: list[np.ndarray], ys: list[np.ndarray], reps: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95 % percentile interval of ``improvement_probability``: X's and Y's runs resampled with replacement,
+    independently and within each task (rliable's ``StratifiedIndependentBootstrap``)."""
+    rng = np.random.default_rng(seed)
+    per_task = [pair_wins(x[rng.integers(0, len(x), (reps, len(x)))], y[rng.integers(0, len(y), (reps, len(y)))])
+                for x, y in zip(xs, ys)]  # fmt: skip
+    stats = np.mean(per_task, axis=0)
+    return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
+
+
+def improvement_rows(mats: dict, tasks: list[str], against: str) -> list[dict]:
+    """Each reward's probability of improvement over ``against`` in final success, per task both ran and over
+    ``tasks`` (``all``: the mean of the per-task probabilities, rliable's aggregate, so runs per task may differ)."""
+    final = {k: m[:, -1] for k, (_, m) in mats.items()}
+    out = []
+    for reward in sorted({r for _, r in mats if r != against}):
+        cells = [t for t in tasks if (t, reward) in final and (t, against) in final]
+        others = sorted(t for t, r in final if r == reward and t not in tasks and (t, against) in final)
+        groups = [([t], t) for t in cells + others] + ([(cells, "all")] if len(cells) == len(tasks) > 1 else [])
+        for ts, name in groups:
+            xs, ys = [final[(t, reward)] for t in ts], [final[(t, against)] for t in ts]
+            one = min(len(v) for v in xs + ys) < 2  # a single run has no spread to resample: no interval
+            lo, hi = (None, None) if one else improvement_ci(xs, ys)
+            out.append({"task": name, "reward": reward, "against": against, "runs": sum(len(x) for x in xs),
+                        "against_runs": sum(len(y) for y in ys), "p_improve": round(improvement_probability(xs, ys), 3),
+                        "ci_lo": None if one else round(lo, 3), "ci_hi": None if one else round(hi, 3)})  # fmt: skip
+    return out
+
+
+def improvement_table(rows: list[dict], tasks: list[str], against: str) -> list[str]:
+    """summary.md's table of ``improvement_rows``: a row per reward, a column per benchmark task and ``all``."""
+    rows = [r for r in rows if r["task"] in tasks or r["task"] == "all"]
+    if not rows:
+        return []
+    cols = [*tasks, "all"]
+    cell = {(r["reward"], r["task"]): f"{r['p_improve']:.2f} " + ("[—, 1 run]" if r["ci_lo"] is None else
+            f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}]") + f" ({r['runs']} v {r['against_runs']})" for r in rows}  # fmt: skip
+    return ["", f"Probability of improvement over {against} in final success (rliable's P(X > Y): the share of "
+            f"(run, {against} run) pairs where the reward's run ends higher, ties counting half, averaged over "
+            "tasks; 95 % stratified independent bootstrap interval; runs in brackets; above 0.5 with the interval "
+            "above 0.5 is a reliable improvement; `all` pools the tasks without needing equal runs per task):", "",
+            "| reward | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols),
+            *(f"| {rw} | " + " | ".join(cell.get((rw, t), "—") for t in cols) + " |"
+              for rw in sorted({r["reward"] for r in rows}))]  # fmt: skip
+
+
 def write_curves(curves: dict, path: Path) -> None:
     """Every IQM curve point with its 95 % band and runs: the numbers behind curves.png."""
     with path.open("w", newline="") as f:
@@ -258,6 +317,13 @@ def summarise(
     if borrowed:
         cells = ", ".join(f"{t} {r}" for t, r in borrowed)
         lines += ["", f"Read from `docs/results/{reference.name}` (runs of that folder, not this one's): {cells}."]
+    improvement = improvement_rows(mats, tasks, against)
+    lines += improvement_table(improvement, tasks, against)
+    if improvement:
+        with (root / "improvement.csv").open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(improvement[0]))
+            w.writeheader()
+            w.writerows(improvement)
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
     lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")

@@ -473,3 +473,36 @@ def test_the_rewards_suite_skips_a_cell_another_lane_runs(tmp_path, bench_rl, mo
     assert ran == ["seed1"]
     assert f"reach-v3 sparse seed 0: run by pid {other.pid}" in capsys.readouterr().out
     assert not (tmp_path / "work" / "x" / "reach-v3" / "sparse" / "seed1.lock").exists()  # released after its run
+
+
+def test_probability_of_improvement_matches_rliable_and_allows_unequal_runs(rl_summary):
+    from rliable import metrics
+
+    rng = np.random.default_rng(0)
+    x, y = rng.integers(0, 11, (5, 3)) / 10, rng.integers(0, 11, (4, 3)) / 10  # runs x tasks, with ties
+    ours = rl_summary.improvement_probability([x[:, t] for t in range(3)], [y[:, t] for t in range(3)])
+    assert ours == pytest.approx(metrics.probability_of_improvement(x, y))
+    # Runs may differ per task: each task's share of winning pairs, then their mean.
+    xs, ys = [np.array([1.0, 1.0]), np.array([0.0, 0.5, 1.0])], [np.array([0.0] * 4), np.array([0.5])]
+    assert rl_summary.improvement_probability(xs, ys) == pytest.approx((1.0 + 0.5) / 2)
+    lo, hi = rl_summary.improvement_ci(xs, ys, reps=500)
+    assert lo <= 0.75 <= hi and hi <= 1.0
+    assert rl_summary.improvement_ci([np.ones(3)], [np.zeros(4)], reps=200) == (1.0, 1.0)
+
+
+def test_summary_reports_the_probability_of_improvement_over_sparse(tmp_path, rl_summary):
+    for seed in range(3):
+        write_run(tmp_path, "a-v3", "sparse", seed, [0, 0, 0, 0, 0.1 * seed])  # ends 0.0, 0.1, 0.2
+        write_run(tmp_path, "a-v3", "hold_r", seed, [0, 0.5, 0.8, 0.9, 1.0])
+        write_run(tmp_path, "b-v3", "sparse", seed, [0, 0, 0, 0, 0.5])
+    write_run(tmp_path, "b-v3", "hold_r", 0, [0, 0, 0, 0, 0.5])  # one run, tied with every sparse run
+    rl_summary.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
+    with (tmp_path / "improvement.csv").open() as f:
+        rows = {(r["task"], r["reward"]): r for r in csv.DictReader(f)}
+    a, b = rows[("a-v3", "hold_r")], rows[("b-v3", "hold_r")]
+    assert (float(a["p_improve"]), float(a["ci_lo"]), float(a["ci_hi"])) == (1.0, 1.0, 1.0)  # every pair won
+    assert float(b["p_improve"]) == 0.5 and b["ci_lo"] == ""  # ties count half; one run, no interval
+    assert float(rows[("all", "hold_r")]["p_improve"]) == pytest.approx(0.75)  # defined with unequal runs
+    table = (tmp_path / "summary.md").read_text()
+    line = next(x for x in table.splitlines() if x.startswith("| hold_r | 1.00"))
+    assert line == "| hold_r | 1.00 [1.00, 1.00] (3 v 3) | 0.50 [—, 1 run] (1 v 3) | 0.75 [—, 1 run] (4 v 6) |"
