@@ -53,7 +53,7 @@ def plot(curves: dict, path: Path, reference: str = "sparse") -> None:
 def plot_against(curves: dict, verdicts: dict, path: Path, reference: str = "sparse") -> None:
     """The issue's comparison one pair at a time: a row per reward, a column per task (and ``all``), each panel
     that reward's IQM curve and 95 % band over the reference's (grey, dashed), titled with the final intervals'
-    verdict (``verdicts[(task, reward)]``: above / below / overlap)."""
+    verdict and the probability of improvement (``verdicts[(task, reward)]``, a line of text)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -79,7 +79,7 @@ def plot_against(curves: dict, verdicts: dict, path: Path, reference: str = "spa
             head = ("all tasks" if task == "all" else task) + "\n" if i == 0 else ""
             if (task, reward) in curves:
                 n = sum(curves[(task, reward)][3])
-                ax.set_title(f"{head}n={n}, final: {verdicts.get((task, reward), '—')}", fontsize=6.5)
+                ax.set_title(f"{head}n={n}, {verdicts.get((task, reward), '—')}", fontsize=6)
             elif head:
                 ax.set_title(head, fontsize=6.5)
             ax.set_ylim(-0.03, 1.03)

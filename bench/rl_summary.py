@@ -337,6 +337,9 @@ def summarise(
     # the benchmark tasks' curves; a folder that ran none of them (e.g. a study on one task) plots what it ran
     shown = {k: v for k, v in curves.items() if k[0] in tasks or k[0] == "all"} or curves
     plot(shown, root / "curves.png", against)
-    verdicts = {k: versus(curves, by_key, *k, against)[1] for k in shown}
+    verdicts = {k: f"final {versus(curves, by_key, *k, against)[1]}" for k in shown}
+    for r in improvement:  # and the probability of improvement, where it has an interval
+        if (r["task"], r["reward"]) in verdicts and r["ci_lo"] is not None:
+            verdicts[(r["task"], r["reward"])] += f", P(>) {r['p_improve']:.2f} [{r['ci_lo']:.2f}, {r['ci_hi']:.2f}]"
     plot_against(shown, verdicts, root / f"curves-vs-{against}.png", against)
     return out
