@@ -193,7 +193,7 @@ def improvement_rows(mats: dict, tasks: list[str], against: str) -> list[dict]:
     return out
 
 
-def improvement_table(rows: list[dict], tasks: list[str], against: str) -> list[str]:
+def improvement_table(rows: list[dict], tasks: list[str], against: str, name: str = "reward") -> list[str]:
     """summary.md's table of ``improvement_rows``: a row per reward, a column per benchmark task and ``all``."""
     rows = [r for r in rows if r["task"] in tasks or r["task"] == "all"]
     if not rows:
@@ -202,10 +202,10 @@ def improvement_table(rows: list[dict], tasks: list[str], against: str) -> list[
     cell = {(r["reward"], r["task"]): f"{r['p_improve']:.2f} " + ("[—, 1 run]" if r["ci_lo"] is None else
             f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}]") + f" ({r['runs']} v {r['against_runs']})" for r in rows}  # fmt: skip
     return ["", f"Probability of improvement over {against} in final success (rliable's P(X > Y): the share of "
-            f"(run, {against} run) pairs where the reward's run ends higher, ties counting half, averaged over "
+            f"(run, {against} run) pairs where the {name}'s run ends higher, ties counting half, averaged over "
             "tasks; 95 % stratified independent bootstrap interval; runs in brackets; above 0.5 with the interval "
             "above 0.5 is a reliable improvement; `all` pools the tasks without needing equal runs per task):", "",
-            "| reward | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols),
+            f"| {name} | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols),
             *(f"| {rw} | " + " | ".join(cell.get((rw, t), "—") for t in cols) + " |"
               for rw in sorted({r["reward"] for r in rows}))]  # fmt: skip
 
@@ -318,7 +318,7 @@ def summarise(
         cells = ", ".join(f"{t} {r}" for t, r in borrowed)
         lines += ["", f"Read from `docs/results/{reference.name}` (runs of that folder, not this one's): {cells}."]
     improvement = improvement_rows(mats, tasks, against)
-    lines += improvement_table(improvement, tasks, against)
+    lines += improvement_table(improvement, tasks, against, name)
     if improvement:
         with (root / "improvement.csv").open("w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(improvement[0]))
