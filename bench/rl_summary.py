@@ -122,10 +122,12 @@ def bands_apart_from(curves: dict, task: str, reward: str, against: str) -> int 
     return first
 
 
-def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against: str) -> list[str]:
+def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against: str, finals: dict) -> list[str]:
     """summary.md's lines comparing ``reward`` with ``against`` head to head (the issue's "rank2reward at least
     matches gail") on every task both ran: final IQMs, the mean IQM over the shared evaluations (the area under the
-    curve), whether ``reward``'s final IQM is at least ``against``'s, and ``versus``'s two interval tests."""
+    curve), whether ``reward``'s final IQM is at least ``against``'s, ``versus``'s two interval tests, and the
+    probability that ``reward``'s run ends above ``against``'s (``finals``: each (task, reward)'s final successes;
+    ``all``: over the tasks of ``tasks`` both ran)."""
     out = []
     for task in tasks:
         if (task, reward) not in curves or (task, against) not in curves:
@@ -139,16 +141,25 @@ def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against:
         a, b = rows[(task, reward)], rows[(task, against)]
         above, apart, _ = versus(curves, rows, task, reward, against)
         matches = "yes" if a["final_success_iqm"] >= b["final_success_iqm"] else "no"
+        ts = (
+            [t for t in tasks if t != "all" and (t, reward) in finals and (t, against) in finals]
+            if task == "all"
+            else [task]
+        )
+        xs, ys = [finals[(t, reward)] for t in ts], [finals[(t, against)] for t in ts]
+        p = f"{improvement_probability(xs, ys):.2f}"
+        p += " [—, 1 run]" if min(len(v) for v in xs + ys) < 2 else " [{:.2f}, {:.2f}]".format(*improvement_ci(xs, ys))
         out.append(f"| {task} | {a['final_success_iqm']:.2f} [{a['ci_lo']:.2f}, {a['ci_hi']:.2f}] | "
                    f"{b['final_success_iqm']:.2f} [{b['ci_lo']:.2f}, {b['ci_hi']:.2f}] | {auc_a:.2f} / {auc_b:.2f} | "
-                   f"{matches} | {above} | {apart} |")  # fmt: skip
+                   f"{matches} | {above} | {apart} | {p} |")  # fmt: skip
     if not out:
         return []
     return ["", f"{reward} against {against} (the tasks both ran, the same budget; seeds as run, see the seeds column above):", "",
             f"| task | {reward} final IQM [95 % CI] | {against} final IQM [95 % CI] | mean IQM over the evaluations "
             f"({reward} / {against}) | {reward}'s final IQM at least {against}'s | IQM above {against}'s at every "
-            f"evaluation from the midpoint | final 95 % CIs apart from {against}'s |",
-            "|---|---|---|---|---|---|---|", *out]  # fmt: skip
+            f"evaluation from the midpoint | final 95 % CIs apart from {against}'s | P({reward}'s run ends above "
+            f"{against}'s) [95 % CI] |",
+            "|---|---|---|---|---|---|---|---|", *out]  # fmt: skip
 
 
 def improvement_probability(xs: list[np.ndarray], ys: list[np.ndarray]) -> float:
@@ -326,12 +337,13 @@ def summarise(
             w.writerows(improvement)
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
-    lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail")
+    finals = {k: m[:, -1] for k, (_, m) in mats.items()}
+    lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail", finals)
     for variant in sorted({r for _, r in groups if is_variant(r)}):  # each against its parent, and gail's
         base = reward_variant(variant)[0]
-        lines += pair_table(curves, by_key, [*tasks, "all"], variant, variant_parent(variant))
+        lines += pair_table(curves, by_key, [*tasks, "all"], variant, variant_parent(variant), finals)
         if base == "rank2reward":
-            lines += pair_table(curves, by_key, [*tasks, "all"], variant, "gail" + variant.removeprefix(base))
+            lines += pair_table(curves, by_key, [*tasks, "all"], variant, "gail" + variant.removeprefix(base), finals)
     (root / "summary.md").write_text("\n".join(lines) + "\n")
     write_curves(curves, root / "curves.csv")
     # the benchmark tasks' curves; a folder that ran none of them (e.g. a study on one task) plots what it ran

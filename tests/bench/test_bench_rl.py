@@ -283,10 +283,11 @@ def test_summary_puts_rank2reward_beside_gail(tmp_path, rl_summary):
     rl_summary.summarise(tmp_path, bench_tasks=["a-v3", "b-v3"])
     table = (tmp_path / "summary.md").read_text().split("rank2reward against gail")[1]
     a = next(x for x in table.splitlines() if x.startswith("| a-v3 |"))
-    assert a == "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.00 | yes | yes | above |"
+    assert a == "| a-v3 | 1.00 [1.00, 1.00] | 0.00 [0.00, 0.00] | 0.52 / 0.00 | yes | yes | above | 1.00 [1.00, 1.00] |"
     b = next(x for x in table.splitlines() if x.startswith("| b-v3 |"))
-    assert "| 0.04 / 0.40 | no | no | below |" in b
-    assert any(x.startswith("| all |") for x in table.splitlines())
+    assert "| 0.04 / 0.40 | no | no | below | 0.00 [0.00, 0.00] |" in b
+    pooled = next(x for x in table.splitlines() if x.startswith("| all |"))
+    assert pooled.endswith("| 0.50 [0.50, 0.50] |")  # wins every pair on a, loses every pair on b
 
 
 def test_summary_has_no_rank2reward_table_without_both(tmp_path, rl_summary):
