@@ -6,6 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def panel_tasks(curves: dict) -> list[str]:
+    """The panels' tasks: the tasks in order, then ``all`` where there is one."""
+    return sorted({t for t, _ in curves if t != "all"}) + (["all"] if any(t == "all" for t, _ in curves) else [])
+
+
 def reward_colours(names: list[str], reference: str) -> dict:
     """One colour per reward, the same in every panel of a figure: tab10's ten strong colours first, then their light shades, the
     reference (``sparse``; ``sb3`` in the agent suite) black."""
@@ -24,7 +29,7 @@ def plot(curves: dict, path: Path, reference: str = "sparse") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tasks = sorted({t for t, _ in curves if t != "all"}) + (["all"] if any(t == "all" for t, _ in curves) else [])
+    tasks = panel_tasks(curves)
     colour = reward_colours(sorted({r for _, r in curves}), reference)
     cols = min(3, len(tasks))
     rows = -(-len(tasks) // cols)
@@ -59,7 +64,7 @@ def plot_against(curves: dict, verdicts: dict, path: Path, reference: str = "spa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tasks = sorted({t for t, _ in curves if t != "all"}) + (["all"] if any(t == "all" for t, _ in curves) else [])
+    tasks = panel_tasks(curves)
     rewards = sorted({r for _, r in curves if r != reference})
     if not rewards or not any((t, reference) in curves for t in tasks):
         return

@@ -146,9 +146,7 @@ def pair_table(curves: dict, rows: dict, tasks: list[str], reward: str, against:
             if task == "all"
             else [task]
         )
-        xs, ys = [finals[(t, reward)] for t in ts], [finals[(t, against)] for t in ts]
-        p = f"{improvement_probability(xs, ys):.2f}"
-        p += " [—, 1 run]" if min(len(v) for v in xs + ys) < 2 else " [{:.2f}, {:.2f}]".format(*improvement_ci(xs, ys))
+        p = improvement_cell(*improvement([finals[(t, reward)] for t in ts], [finals[(t, against)] for t in ts]))
         out.append(f"| {task} | {a['final_success_iqm']:.2f} [{a['ci_lo']:.2f}, {a['ci_hi']:.2f}] | "
                    f"{b['final_success_iqm']:.2f} [{b['ci_lo']:.2f}, {b['ci_hi']:.2f}] | {auc_a:.2f} / {auc_b:.2f} | "
                    f"{matches} | {above} | {apart} | {p} |")  # fmt: skip
@@ -185,22 +183,34 @@ def improvement_ci(xs: list[np.ndarray], ys: list[np.ndarray], reps: int = 2000,
     return float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))
 
 
-def improvement_rows(mats: dict, tasks: list[str], against: str) -> list[dict]:
+def improvement(xs: list[np.ndarray], ys: list[np.ndarray]) -> tuple[float, float | None, float | None]:
+    """``improvement_probability`` with its ``improvement_ci``, rounded; no interval (None) where a side has a single
+    run, which has no spread to resample."""
+    p = round(improvement_probability(xs, ys), 3)
+    if min(len(v) for v in xs + ys) < 2:
+        return p, None, None
+    lo, hi = improvement_ci(xs, ys)
+    return p, round(lo, 3), round(hi, 3)
+
+
+def improvement_cell(p: float, lo: float | None, hi: float | None) -> str:
+    return f"{p:.2f} " + ("[—, 1 run]" if lo is None else f"[{lo:.2f}, {hi:.2f}]")
+
+
+def improvement_rows(finals: dict, tasks: list[str], against: str) -> list[dict]:
     """Each reward's probability of improvement over ``against`` in final success, per task both ran and over
-    ``tasks`` (``all``: the mean of the per-task probabilities, rliable's aggregate, so runs per task may differ)."""
-    final = {k: m[:, -1] for k, (_, m) in mats.items()}
+    ``tasks`` (``all``: the mean of the per-task probabilities, rliable's aggregate, so runs per task may differ);
+    ``finals``: each (task, reward)'s final successes."""
     out = []
-    for reward in sorted({r for _, r in mats if r != against}):
-        cells = [t for t in tasks if (t, reward) in final and (t, against) in final]
-        others = sorted(t for t, r in final if r == reward and t not in tasks and (t, against) in final)
+    for reward in sorted({r for _, r in finals if r != against}):
+        cells = [t for t in tasks if (t, reward) in finals and (t, against) in finals]
+        others = sorted(t for t, r in finals if r == reward and t not in tasks and (t, against) in finals)
         groups = [([t], t) for t in cells + others] + ([(cells, "all")] if len(cells) == len(tasks) > 1 else [])
         for ts, name in groups:
-            xs, ys = [final[(t, reward)] for t in ts], [final[(t, against)] for t in ts]
-            one = min(len(v) for v in xs + ys) < 2  # a single run has no spread to resample: no interval
-            lo, hi = (None, None) if one else improvement_ci(xs, ys)
+            xs, ys = [finals[(t, reward)] for t in ts], [finals[(t, against)] for t in ts]
+            p, lo, hi = improvement(xs, ys)
             out.append({"task": name, "reward": reward, "against": against, "runs": sum(len(x) for x in xs),
-                        "against_runs": sum(len(y) for y in ys), "p_improve": round(improvement_probability(xs, ys), 3),
-                        "ci_lo": None if one else round(lo, 3), "ci_hi": None if one else round(hi, 3)})  # fmt: skip
+                        "against_runs": sum(len(y) for y in ys), "p_improve": p, "ci_lo": lo, "ci_hi": hi})  # fmt: skip
     return out
 
 
@@ -210,8 +220,8 @@ def improvement_table(rows: list[dict], tasks: list[str], against: str, name: st
     if not rows:
         return []
     cols = [*tasks, "all"]
-    cell = {(r["reward"], r["task"]): f"{r['p_improve']:.2f} " + ("[—, 1 run]" if r["ci_lo"] is None else
-            f"[{r['ci_lo']:.2f}, {r['ci_hi']:.2f}]") + f" ({r['runs']} v {r['against_runs']})" for r in rows}  # fmt: skip
+    cell = {(r["reward"], r["task"]): f"{improvement_cell(r['p_improve'], r['ci_lo'], r['ci_hi'])} "
+            f"({r['runs']} v {r['against_runs']})" for r in rows}  # fmt: skip
     return ["", f"Probability of improvement over {against} in final success (rliable's P(X > Y): the share of "
             f"(run, {against} run) pairs where the {name}'s run ends higher, ties counting half, averaged over "
             "tasks; 95 % stratified independent bootstrap interval; runs in brackets; above 0.5 with the interval "
@@ -328,7 +338,8 @@ def summarise(
     if borrowed:
         cells = ", ".join(f"{t} {r}" for t, r in borrowed)
         lines += ["", f"Read from `docs/results/{reference.name}` (runs of that folder, not this one's): {cells}."]
-    improvement = improvement_rows(mats, tasks, against)
+    finals = {k: m[:, -1] for k, (_, m) in mats.items()}
+    improvement = improvement_rows(finals, tasks, against)
     lines += improvement_table(improvement, tasks, against, name)
     if improvement:
         with (root / "improvement.csv").open("w", newline="") as f:
@@ -337,7 +348,6 @@ def summarise(
             w.writerows(improvement)
     if rest:  # tasks outside the benchmark (calibration runs) in a table of their own
         lines += ["", "Other tasks (calibration; not in the `all` rows):", "", *header, *rest]
-    finals = {k: m[:, -1] for k, (_, m) in mats.items()}
     lines += pair_table(curves, by_key, [*tasks, "all"], "rank2reward", "gail", finals)
     for variant in sorted({r for _, r in groups if is_variant(r)}):  # each against its parent, and gail's
         base = reward_variant(variant)[0]
