@@ -1,10 +1,13 @@
 """The seed-ensemble table of docs/BENCHMARKS.md from four ``vidreward eval`` outputs of one run folder.
 
     .venv/bin/python bench/ensemble_table.py --eval E --hand H --test T --sweep S --models hold_r,hold_r-ens3,pixel
+    .venv/bin/python bench/ensemble_table.py --eval E ... --run NAME=DIR ... --models hold_r,NAME:hold_r,pixel
 
 ``E``: ``--shards data/shards-eval`` (new episodes, ``corner2``, ``gripperPOV``, unseen tasks); ``H``: the held-out hand
-views; ``T``: the test split of the training shards; ``S``: ``bench/view_sweep.py``'s orbit shards. Cells are VOC
-(true goal) unless the row says otherwise; a model a file lacks is shown as "–".
+views; ``T``: the test split of the training shards; ``S``: ``bench/view_sweep.py``'s orbit shards (``--test`` and
+``--sweep`` may be left out: their rows are then "–"). ``--run NAME=DIR`` adds another run's evals of the same clips
+(``DIR/eval``, ``DIR/eval-hand``, ``DIR/eval-test``, ``DIR/sweep``, whichever exist), its models named ``NAME:model``.
+Cells are VOC (true goal) unless the row says otherwise; a model a file lacks is shown as "–".
 """
 
 from __future__ import annotations
@@ -16,8 +19,28 @@ from pathlib import Path
 import numpy as np
 
 
-def load(folder: Path) -> dict:
+def load(folder: Path | None) -> dict:
+    if folder is None or not (Path(folder) / "metrics.json").exists():
+        return {}
     return json.loads((Path(folder) / "metrics.json").read_text())
+
+
+RUN_FOLDERS = ("eval", "eval-hand", "eval-test", "sweep")  # --eval, --hand, --test, --sweep of another run
+
+
+def merge(into: dict, other: dict, prefix: str) -> dict:
+    """``into`` with ``other``'s models added as ``prefix:model``: in ``models`` and in every group of each
+    ``by_*`` breakdown (``by_camera`` -> group -> model -> metrics)."""
+    out = dict(into)
+    for key, val in other.items():
+        if key == "models":
+            out[key] = {**into.get(key, {}), **{f"{prefix}:{m}": v for m, v in val.items()}}
+        elif key.startswith("by_") and isinstance(val, dict):
+            groups = dict(into.get(key, {}))
+            for g, models in val.items():
+                groups[g] = {**groups.get(g, {}), **{f"{prefix}:{m}": v for m, v in models.items()}}
+            out[key] = groups
+    return out
 
 
 def cell(d: dict, name: str, key: str = "voc") -> float:
@@ -25,17 +48,23 @@ def cell(d: dict, name: str, key: str = "voc") -> float:
     return np.nan if v is None else float(v)
 
 
+def pixel_cell(group: dict) -> float:
+    """The pixel baseline's VOC in a group: its own, or another run's (it scores the same clips alike)."""
+    key = "pixel" if "pixel" in group else next((k for k in group if k.endswith(":pixel")), "pixel")
+    return cell(group, key)
+
+
 def rows(ev: dict, hand: dict, test: dict, sweep: dict, names: list[str]) -> list[tuple[str, list[float]]]:
     stc = ev["by_seen_task_camera"]
-    orbit = [c for c in sweep["by_camera"] if c.startswith("orbit")]
-    pixel = [cell(sweep["by_camera"][c], "pixel") for c in orbit]
+    orbit = [c for c in sweep.get("by_camera", {}) if c.startswith("orbit")]
+    pixel = [pixel_cell(sweep["by_camera"][c]) for c in orbit]
 
     def orbit_mean(n: str) -> float:
-        return float(np.mean([cell(sweep["by_camera"][c], n) for c in orbit]))
+        return float(np.mean([cell(sweep["by_camera"][c], n) for c in orbit])) if orbit else np.nan
 
     def orbit_above(n: str) -> float:
         vals = [cell(sweep["by_camera"][c], n) for c in orbit]
-        return np.nan if np.isnan(vals).any() or n == "pixel" else float(sum(v > p for v, p in zip(vals, pixel)))
+        return np.nan if not orbit or np.isnan(vals).any() or n == "pixel" else float(sum(v > p for v, p in zip(vals, pixel)))
 
     return [
         ("VOC, new episodes of trained tasks, `corner`", [cell(stc["seen/corner"], n) for n in names]),
@@ -44,9 +73,9 @@ def rows(ev: dict, hand: dict, test: dict, sweep: dict, names: list[str]) -> lis
         ("VOC, unseen camera `corner2`", [cell(stc["seen/corner2"], n) for n in names]),
         ("VOC, egocentric `gripperPOV`", [cell(stc["seen/gripperPOV"], n) for n in names]),
         ("VOC, unseen tasks (`corner`, `corner3`)", [cell(ev["by_seen_task"]["unseen"], n) for n in names]),
-        ("VOC, held-out hand-carried views", [cell(hand["by_camera"]["hand"], n) for n in names]),
-        ("VOC, test split of the training shards", [cell(test["models"], n) for n in names]),
-        ("same, its unseen random views", [cell(test["by_camera"].get("random", {}), n) for n in names]),
+        ("VOC, held-out hand-carried views", [cell(hand.get("by_camera", {}).get("hand", {}), n) for n in names]),
+        ("VOC, test split of the training shards", [cell(test.get("models", {}), n) for n in names]),
+        ("same, its unseen random views", [cell(test.get("by_camera", {}).get("random", {}), n) for n in names]),
         (f"VOC, {len(orbit)} orbit cameras never trained on, mean", [orbit_mean(n) for n in names]),
         ("orbit cameras where it is above the pixel distance", [orbit_above(n) for n in names]),
     ]
@@ -62,12 +91,22 @@ def markdown(table: list[tuple[str, list[float]]], names: list[str]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for flag in ("--eval", "--hand", "--test", "--sweep"):
+    for flag in ("--eval", "--hand"):
         ap.add_argument(flag, type=Path, required=True)
+    for flag in ("--test", "--sweep"):
+        ap.add_argument(flag, type=Path, default=None)
+    ap.add_argument("--run", action="append", default=[], metavar="NAME=DIR",
+                    help="another run folder whose evals of the same clips add columns NAME:model")  # fmt: skip
     ap.add_argument("--models", required=True, help="comma-separated model and baseline names, the table's columns")
     a = ap.parse_args()
     names = a.models.split(",")
-    print(markdown(rows(load(a.eval), load(a.hand), load(a.test), load(a.sweep), names), names))
+    files = [load(a.eval), load(a.hand), load(a.test), load(a.sweep)]
+    for spec in a.run:
+        name, sep, folder = spec.partition("=")
+        if not sep or not name or not folder:
+            ap.error(f"--run wants NAME=DIR, got {spec!r}")
+        files = [merge(f, load(Path(folder) / sub), name) for f, sub in zip(files, RUN_FOLDERS)]
+    print(markdown(rows(*files, names), names))
 
 
 if __name__ == "__main__":
