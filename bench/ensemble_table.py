@@ -5,8 +5,9 @@
 
 ``E``: ``--shards data/shards-eval`` (new episodes, ``corner2``, ``gripperPOV``, unseen tasks); ``H``: the held-out hand
 views; ``T``: the test split of the training shards; ``S``: ``bench/view_sweep.py``'s orbit shards (``--test`` and
-``--sweep`` may be left out: their rows are then "–"). ``--run NAME=DIR`` adds another run's evals of the same clips
-(``DIR/eval``, ``DIR/eval-hand``, ``DIR/eval-test``, ``DIR/sweep``, whichever exist), its models named ``NAME:model``.
+``--sweep`` may be left out: their rows are then "–"). ``--run NAME=DIR`` adds another run's evals (``DIR/eval``,
+``DIR/eval-hand``, ``DIR/eval-test``, ``DIR/sweep``, whichever exist), its models named ``NAME:model``, in the groups
+where it scored the same clips (the pixel baseline's VOC equal); its other cells are "–".
 Cells are VOC (true goal) unless the row says otherwise; a model a file lacks is shown as "–".
 """
 
@@ -28,17 +29,26 @@ def load(folder: Path | None) -> dict:
 RUN_FOLDERS = ("eval", "eval-hand", "eval-test", "sweep")  # --eval, --hand, --test, --sweep of another run
 
 
+def same_clips(a: dict, b: dict) -> bool:
+    """Two groups of model scores are of the same clips unless both hold the pixel baseline and it scores them
+    differently (pixel is deterministic: the same clips give the same VOC to the last digit)."""
+    pa, pb = a.get("pixel", {}).get("voc"), b.get("pixel", {}).get("voc")
+    return pa is None or pb is None or pa == pb
+
+
 def merge(into: dict, other: dict, prefix: str) -> dict:
     """``into`` with ``other``'s models added as ``prefix:model``: in ``models`` and in every group of each
-    ``by_*`` breakdown (``by_camera`` -> group -> model -> metrics)."""
+    ``by_*`` breakdown (``by_camera`` -> group -> model -> metrics), where both scored the same clips; elsewhere the
+    other run's cells stay empty ("–"), so a table never sets numbers of other clips side by side."""
     out = dict(into)
     for key, val in other.items():
-        if key == "models":
+        if key == "models" and same_clips(into.get(key, {}), val):
             out[key] = {**into.get(key, {}), **{f"{prefix}:{m}": v for m, v in val.items()}}
         elif key.startswith("by_") and isinstance(val, dict):
             groups = dict(into.get(key, {}))
             for g, models in val.items():
-                groups[g] = {**groups.get(g, {}), **{f"{prefix}:{m}": v for m, v in models.items()}}
+                if same_clips(groups.get(g, {}), models):
+                    groups[g] = {**groups.get(g, {}), **{f"{prefix}:{m}": v for m, v in models.items()}}
             out[key] = groups
     return out
 
@@ -64,7 +74,11 @@ def rows(ev: dict, hand: dict, test: dict, sweep: dict, names: list[str]) -> lis
 
     def orbit_above(n: str) -> float:
         vals = [cell(sweep["by_camera"][c], n) for c in orbit]
-        return np.nan if not orbit or np.isnan(vals).any() or n == "pixel" else float(sum(v > p for v, p in zip(vals, pixel)))
+        return (
+            np.nan
+            if not orbit or np.isnan(vals).any() or n.split(":")[-1] == "pixel"
+            else float(sum(v > p for v, p in zip(vals, pixel)))
+        )
 
     return [
         ("VOC, new episodes of trained tasks, `corner`", [cell(stc["seen/corner"], n) for n in names]),

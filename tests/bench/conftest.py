@@ -76,3 +76,8 @@ def sweep():
 @pytest.fixture(scope="module")
 def replay_rewards():
     return load_script("replay_rewards")
+
+
+@pytest.fixture(scope="module")
+def ensemble_table():
+    return load_script("ensemble_table")
