@@ -162,6 +162,35 @@ def test_ensemble_trains_seeded_members_and_serves_their_mean(shards, tmp_path):
         TrainConfig(shards=root, output=run, models=["hold_r"], ensemble={"hold_r": 1})
 
 
+def test_tta_spec_serves_a_models_mean_over_fixed_views(shards, tmp_path):
+    """RUN/<name>/spec.yaml ``kind: tta`` over a trained model: the eval stage finds it and the model behind it; one
+    draw is the model itself, more are its mean over the views; a bad spec is refused in one line naming the file."""
+    from vidreward.eval.evaluate import discover_models, torch_models
+
+    root, clips = shards
+    run = tmp_path / "run"
+    run_train(TrainConfig(shards=root, output=run, models=["hold_r"], steps=4, val_every=2, **TINY))
+    for name, text in (("one", "kind: tta\nmember: ../hold_r\ndraws: 1\n"),
+                       ("tta", "kind: tta\nmember: ../hold_r\ndraws: 4\ncrop_scale: 0.8\nshift_pad: 2\nseed: 1\n")):  # fmt: skip
+        (run / name).mkdir()
+        (run / name / "spec.yaml").write_text(text)
+    assert {"one", "tta"} <= set(discover_models(run))
+    plain, tta = load_reward(run / "hold_r"), load_reward(run / "tta")
+    assert len(torch_models(tta)) == 1 and tta.needs_goal and tta.name == "tta" and tta.draws == 4
+    frames, goal = clips["clip08"], clips["clip08"][-1]
+    np.testing.assert_allclose(load_reward(run / "one").reward(frames, goal), plain.reward(frames, goal), rtol=1e-6)
+    expected = np.mean([plain.reward(tta.view(frames, k), tta.view(goal, k)) for k in range(4)], axis=0)
+    np.testing.assert_allclose(tta.reward(frames, goal), expected, rtol=1e-5, atol=1e-6)
+    assert np.abs(tta.reward(frames, goal) - plain.reward(frames, goal)).max() > 1e-6
+    for text, match in (("kind: tta\n", "needs a member"), ("kind: tta\nmember: ../hold_r\ndraws: 0\n", "draws")):
+        bad = run / "bad"
+        bad.mkdir(exist_ok=True)
+        (bad / "spec.yaml").write_text(text)
+        with pytest.raises(ValueError, match=match) as e:
+            load_reward(bad)
+        assert "spec.yaml" in str(e.value)
+
+
 def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, caplog):
     root, _ = shards
     base = dict(shards=root, val_every=2, **TINY)

@@ -180,9 +180,11 @@ def load_models(cfg: EvalConfig, resolution: int) -> dict:
 
 def torch_models(reward) -> list:
     """The trained ``RewardModel``s behind a frozen reward (two for Rank2Reward Eq. 5, one per member of an
-    ensemble; none for a baseline)."""
+    ensemble, its member's behind a test-time augmentation; none for a baseline)."""
     if hasattr(reward, "members"):
         return [m for member in reward.members for m in torch_models(member)]
+    if hasattr(reward, "member"):  # a test-time augmentation's model
+        return torch_models(reward.member)
     if hasattr(reward, "ranking"):  # either part may itself be an ensemble
         return torch_models(reward.ranking) + torch_models(reward.discriminator)
     return [reward.model] if hasattr(reward, "model") else []

@@ -211,8 +211,18 @@ def load_reward(
             if len(members) < 2:
                 raise ValueError(f"{path / 'spec.yaml'}: an ensemble needs at least 2 members, got {len(members)}")
             out = EnsembleReward([sub(path / m) for m in members], path.name)
+        elif kind == "tta":
+            from vidreward.models.tta import AugmentedReward
+
+            if not spec.get("member"):
+                raise ValueError(f"{path / 'spec.yaml'}: a tta spec needs a member (a reward folder of the run)")
+            try:
+                out = AugmentedReward(sub(path / spec["member"]), spec.get("draws", 8), spec.get("crop_scale", 0.8),
+                                      spec.get("shift_pad", 4), spec.get("seed", 0), path.name)  # fmt: skip
+            except ValueError as e:
+                raise ValueError(f"{path / 'spec.yaml'}: {e}") from None
         elif kind != "rank2reward":
-            raise ValueError(f"{path / 'spec.yaml'}: unknown kind {kind!r} (rank2reward or ensemble)")
+            raise ValueError(f"{path / 'spec.yaml'}: unknown kind {kind!r} (rank2reward, ensemble or tta)")
         else:
             out = Rank2RewardCombined(sub(path / spec["ranking"]), sub(path / spec["discriminator"]), spec["alpha"])
     else:
