@@ -40,6 +40,11 @@ FUTURE_GOALS ?= hold_r=0.5
 # Eq. 5 over it orders gripperPOV at 0.81 / 0.81 (0.74 / 0.73) (docs/BENCHMARKS.md, "The discriminator with early
 # fusion"); about 2.5 min more training. The other models keep concat (early fusion loses goals from other cameras).
 MODEL_PAIRING ?= discriminator=early
+# Test-time augmentation (`train --tta`): RUN/hold_r-ens-tta serves the HOLD-R mean averaged over the input and 7 fixed
+# views drawn from HOLD-R's training zoom and shift, frames and goal through the same view. Every HOLD-R seed gained on
+# the cameras it never saw (docs/BENCHMARKS.md, "Test-time augmentation"); it costs 8x the scoring, so RL keeps
+# reading one HOLD-R unless told `--reward-model hold_r-ens-tta`. TTA= for none.
+TTA ?= hold_r=8
 TRAIN_FLAGS ?=
 # The encoder's training forward in bfloat16 where the CPU (avx512_bf16, amx_bf16) or GPU computes it natively, else
 # fp32; held-out quality within fp32's run-to-run spread (docs/BENCHMARKS.md, "bfloat16 training"). fp32 to turn off.
@@ -114,7 +119,8 @@ $(RUN)/done: $(DATA)/shards/manifest.parquet
 	$(VR) train --shards $(DATA)/shards --output $(RUN) --steps $(TRAIN_STEPS) $(if $(MODEL_STEPS),--model-steps $(MODEL_STEPS)) \
 		$(if $(ENSEMBLE),--ensemble $(ENSEMBLE)) $(if $(MODEL_CROP_SCALE),--model-crop-scale $(MODEL_CROP_SCALE)) \
 		$(if $(FUTURE_GOALS),--future-goals $(FUTURE_GOALS)) \
-		$(if $(MODEL_PAIRING),--model-pairing $(MODEL_PAIRING)) --precision $(PRECISION) $(TRAIN_FLAGS) --resume
+		$(if $(MODEL_PAIRING),--model-pairing $(MODEL_PAIRING)) $(if $(TTA),--tta $(TTA)) --precision $(PRECISION) \
+		$(TRAIN_FLAGS) --resume
 	@touch $@
 
 train: $(RUN)/done

@@ -169,7 +169,12 @@ def test_tta_spec_serves_a_models_mean_over_fixed_views(shards, tmp_path):
 
     root, clips = shards
     run = tmp_path / "run"
-    run_train(TrainConfig(shards=root, output=run, models=["hold_r"], steps=4, val_every=2, **TINY))
+    run_train(TrainConfig(shards=root, output=run, models=["hold_r"], steps=4, val_every=2, tta={"hold_r": 3}, **TINY))
+    # --tta writes the served model's spec with the model's own training zoom and shift
+    spec = yaml.safe_load((run / "hold_r-tta" / "spec.yaml").read_text())
+    assert spec == {"kind": "tta", "member": "../hold_r", "draws": 3, "crop_scale": 0.8, "shift_pad": 4,
+                    "resolution": 16, "seed": 0}  # fmt: skip
+    assert load_reward(run / "hold_r-tta").draws == 3
     for name, text in (("one", "kind: tta\nmember: ../hold_r\ndraws: 1\n"),
                        ("tta", "kind: tta\nmember: ../hold_r\ndraws: 4\ncrop_scale: 0.8\nshift_pad: 2\nseed: 1\n")):  # fmt: skip
         (run / name).mkdir()
@@ -189,6 +194,13 @@ def test_tta_spec_serves_a_models_mean_over_fixed_views(shards, tmp_path):
         with pytest.raises(ValueError, match=match) as e:
             load_reward(bad)
         assert "spec.yaml" in str(e.value)
+    with pytest.raises(ValueError, match="not trained in this run"):
+        TrainConfig(shards=root, output=run, models=["hold_r"], tta={"ranking": 4})
+    with pytest.raises(ValueError, match="at least 2 draws"):
+        TrainConfig(shards=root, output=run, models=["hold_r"], tta={"hold_r": 1})
+    with pytest.raises(ValueError, match="without augmentation"):
+        run_train(TrainConfig(shards=root, output=tmp_path / "plain", models=["hold_r"], steps=2, val_every=2,
+                              augment=False, tta={"hold_r": 2}, **TINY))  # fmt: skip
 
 
 def test_model_steps_gives_one_model_its_own_budget(shards, tmp_path, capsys, caplog):

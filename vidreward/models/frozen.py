@@ -218,7 +218,8 @@ def load_reward(
                 raise ValueError(f"{path / 'spec.yaml'}: a tta spec needs a member (a reward folder of the run)")
             try:
                 out = AugmentedReward(sub(path / spec["member"]), spec.get("draws", 8), spec.get("crop_scale", 0.8),
-                                      spec.get("shift_pad", 4), spec.get("seed", 0), path.name)  # fmt: skip
+                                      spec.get("shift_pad", 4), spec.get("seed", 0), path.name,
+                                      spec.get("resolution"))  # fmt: skip
             except ValueError as e:
                 raise ValueError(f"{path / 'spec.yaml'}: {e}") from None
         elif kind != "rank2reward":

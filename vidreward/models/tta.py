@@ -15,7 +15,8 @@ A run serves it from a folder with ``spec.yaml``::
     member: ../hold_r-ens      # any reward folder of the run: a model, an ensemble, Rank2Reward's Eq. 5
     draws: 8                   # the input as given + 7 views
     crop_scale: 0.8            # side fraction kept, in [crop_scale, 1] (the encoder's training default)
-    shift_pad: 4               # pixels of shift beyond the crop, at the input frames' resolution
+    shift_pad: 4               # pixels of shift beyond the crop, at `resolution` (the model's input size)
+    resolution: 64             # optional: without it, shift_pad is in pixels of the frames as passed
     seed: 0
 """
 
@@ -42,7 +43,14 @@ class AugmentedReward:
     """The mean of ``member``'s rewards over the input as given and ``draws - 1`` fixed zoom-and-shift views."""
 
     def __init__(
-        self, member, draws: int = 8, crop_scale: float = 0.8, shift_pad: float = 4, seed: int = 0, name: str = "tta"
+        self,
+        member,
+        draws: int = 8,
+        crop_scale: float = 0.8,
+        shift_pad: float = 4,
+        seed: int = 0,
+        name: str = "tta",
+        resolution: int | None = None,
     ):
         check_tta(draws, crop_scale, shift_pad)
         g = torch.Generator().manual_seed(int(seed))
@@ -50,7 +58,9 @@ class AugmentedReward:
         # draw 0 is the identity; the others as random_crop_shift draws them, once
         self.zoom = torch.cat([torch.ones(1), crop_scale + (1 - crop_scale) * torch.rand(n, generator=g)])
         self.offset = torch.cat([torch.zeros(1, 2), torch.rand(n, 2, generator=g) * 2 - 1])
-        self.member, self.name, self.shift_pad = member, name, float(shift_pad)
+        if resolution is not None and resolution < 1:
+            raise ValueError(f"resolution must be a positive number of pixels, got {resolution}")
+        self.member, self.name, self.shift_pad, self.resolution = member, name, float(shift_pad), resolution
         self.needs_goal = member.needs_goal
         self.anchored = getattr(member, "anchored", False)
 
@@ -67,8 +77,9 @@ class AugmentedReward:
         x = (x[None] if single else x).permute(0, 3, 1, 2).float()
         b, _, h, w = x.shape
         z, (ux, uy) = self.zoom[k], self.offset[k]
+        sx, sy = (self.resolution, self.resolution) if self.resolution else (w, h)  # shift_pad is pixels of these
         theta = torch.tensor(
-            [[z, 0.0, ux * (1 - z + 2 * self.shift_pad / w)], [0.0, z, uy * (1 - z + 2 * self.shift_pad / h)]]
+            [[z, 0.0, ux * (1 - z + 2 * self.shift_pad / sx)], [0.0, z, uy * (1 - z + 2 * self.shift_pad / sy)]]
         )
         grid = affine_grid(theta.expand(b, 2, 3), h, w)
         out = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)

@@ -72,6 +72,9 @@ class TrainConfig:
     model_steps: dict[str, int] = field(default_factory=dict)  # per-model overrides of steps, e.g. {"ranking": 6000}
     ensemble: dict[str, int] = field(default_factory=dict)  # {"hold_r": 3}: also train that model with seeds seed+1,
     # seed+2 (folders hold_r-seed1, ...) and serve their mean as hold_r-ens (a spec.yaml; EnsembleReward)
+    tta: dict[str, int] = field(default_factory=dict)  # {"hold_r": 8}: also serve that model (its -ens mean where
+    # ensembled) averaged over the input and 7 fixed views drawn from its training zoom and shift, as hold_r-ens-tta
+    # (a spec.yaml; vidreward.models.tta.AugmentedReward)
     ema: dict[str, float] = field(default_factory=dict)  # {"hold_r": 0.999}: serve (best.pt) that model's
     # exponential moving average of weights (vidreward.nn.WeightEMA), chosen on its own validation score; the raw
     # weights' best goes to best-raw.pt, both scores to metrics.csv
@@ -134,6 +137,13 @@ class TrainConfig:
             )
         if any(k < 2 for k in self.ensemble.values()):
             raise ValueError(f"--ensemble needs at least 2 members per model, got {self.ensemble}")
+        odd = [m for m in self.tta if m not in self.models]
+        if odd:
+            raise ValueError(
+                f"--tta names {', '.join(odd)}, not trained in this run (--models {','.join(self.models)})"
+            )
+        if any(k < 2 for k in self.tta.values()):
+            raise ValueError(f"--tta needs at least 2 draws (the input and a view) per model, got {self.tta}")
         bad = [f"{m}={d}" for m, d in self.ema.items() if not 0.0 < d < 1.0]
         if bad:
             raise ValueError(f"--ema decays must be in (0, 1), got {', '.join(bad)}")
@@ -269,7 +279,7 @@ def check_resumable(path: Path, saved: dict, mcfg: ModelConfig) -> None:
 # ``--shared-draw hold_r`` to a run whose ranking model is finished changes nothing for the ranking model.
 RESUMABLE = ("steps", "model_steps", "models", "resume", "force", "threads", "jobs", "device", "num_workers",
              "output", "shards", "pretrained_path", "precision", "pairing", "model_pairing", "shared_draw",
-             "ensemble", "model_crop_scale")  # fmt: skip
+             "ensemble", "model_crop_scale", "tta")  # fmt: skip
 # Per-model train settings ({model: value}): a resume compares only the resumed model's entry, so that e.g.
 # ``--future-goals hold_r=0.5`` added to a run whose ranking model is finished leaves the ranking model resumable.
 PER_MODEL = {"future_goals": "--future-goals", "ema": "--ema"}
@@ -563,7 +573,7 @@ def write_rank2reward_spec(cfg: TrainConfig) -> None:
     its seeds (``../<model>-ens``) where ``--ensemble`` trains it several times."""
     out = cfg.output / "rank2reward"
     out.mkdir(parents=True, exist_ok=True)
-    ranking, disc = (f"../{m}-ens" if m in cfg.ensemble else f"../{m}" for m in ("ranking", "discriminator"))
+    ranking, disc = (f"../{served_name(cfg, m)}" for m in ("ranking", "discriminator"))
     spec = {"kind": "rank2reward", "equation": "Rank2Reward Eq. 5: log p_RF(s,g) + alpha * (log D - log(1 - D))",
             "ranking": ranking, "discriminator": disc, "alpha": cfg.alpha}  # fmt: skip
     (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
@@ -576,6 +586,26 @@ def write_ensemble_specs(cfg: TrainConfig) -> None:
         out.mkdir(parents=True, exist_ok=True)
         own = [(f, c.seed) for name, f, c in cfg.members() if name == m]
         spec = {"kind": "ensemble", "members": [f"../{f}" for f, _ in own], "seeds": [seed for _, seed in own]}
+        (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+
+
+def served_name(cfg: TrainConfig, model: str) -> str:
+    """The folder a run serves ``model`` from: the seeds' mean where ``--ensemble`` trains it several times."""
+    return f"{model}-ens" if model in cfg.ensemble else model
+
+
+def write_tta_specs(cfg: TrainConfig) -> None:
+    """``<served>-tta/spec.yaml`` for every ``--tta`` model: its served reward averaged over the input and fixed views
+    drawn from the model's own training zoom and shift (``vidreward.models.tta``)."""
+    for m, draws in cfg.tta.items():
+        enc = cfg.model_config(m).encoder
+        if not enc.augment:
+            raise ValueError(f"--tta {m}: the model trains without augmentation, so there are no views to draw")
+        served = served_name(cfg, m)
+        out = cfg.output / f"{served}-tta"
+        out.mkdir(parents=True, exist_ok=True)
+        spec = {"kind": "tta", "member": f"../{served}", "draws": draws, "crop_scale": enc.crop_scale,
+                "shift_pad": enc.shift_pad, "resolution": enc.resolution, "seed": cfg.seed}  # fmt: skip
         (out / "spec.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
 
 
@@ -619,6 +649,7 @@ def run_train(cfg: TrainConfig) -> list[dict]:
             write_rank2reward_spec(cfg)
         if rank == 0:
             write_ensemble_specs(cfg)
+            write_tta_specs(cfg)
     finally:
         if world > 1 and torch.distributed.is_initialized():
             torch.distributed.destroy_process_group()

@@ -59,6 +59,10 @@ def _train(p):
     p.add_argument("--ensemble", type=_ensemble, default={}, metavar="MODEL=K,...",
                    help="also train MODEL with seeds --seed+1 ... --seed+K-1 (folders MODEL-seedN) and serve the "
                         "mean of the K as MODEL-ens, e.g. hold_r=3")  # fmt: skip
+    p.add_argument("--tta", type=_ensemble, default={}, metavar="MODEL=K,...",
+                   help="also serve MODEL (its -ens mean where ensembled) averaged over the input and K-1 fixed views "
+                        "drawn from its training zoom and shift, as MODEL[-ens]-tta (test-time augmentation; K times "
+                        "the scoring cost), e.g. hold_r=8")  # fmt: skip
     p.add_argument("--ema", type=_ema, default={}, metavar="MODEL=DECAY,...",
                    help="serve MODEL's exponential moving average of weights (best.pt, chosen on its own validation "
                         "score; the raw weights' best in best-raw.pt), e.g. hold_r=0.999")  # fmt: skip
@@ -129,7 +133,7 @@ def _train(p):
         if not (a.shards / "manifest.parquet").exists():
             raise UserError(f"no manifest.parquet in {a.shards} (run `vidreward shards` first)")
         cfg = TrainConfig(
-            shards=a.shards, output=a.output, models=a.models, steps=a.steps, model_steps=a.model_steps, ensemble=a.ensemble, ema=a.ema, groups=groups,
+            shards=a.shards, output=a.output, models=a.models, steps=a.steps, model_steps=a.model_steps, ensemble=a.ensemble, tta=a.tta, ema=a.ema, groups=groups,
             frames_per_group=a.frames_per_group, lr=a.lr, device=a.device, seed=a.seed, val_every=a.val_every,
             num_workers=a.num_workers, resolution=a.resolution, encoder=a.encoder, pretrained_path=a.pretrained_path,
             finetune=a.finetune,
