@@ -20,10 +20,14 @@ from pathlib import Path
 import numpy as np
 
 
-def load(folder: Path | None) -> dict:
-    if folder is None or not (Path(folder) / "metrics.json").exists():
+def load(folder: Path | None, required: bool = False) -> dict:
+    """``folder/metrics.json``; {} for an optional folder that is not given or holds none."""
+    path = None if folder is None else Path(folder) / "metrics.json"
+    if path is None or not path.exists():
+        if required:
+            raise FileNotFoundError(f"no metrics.json in {folder} (a `vidreward eval --output` folder)")
         return {}
-    return json.loads((Path(folder) / "metrics.json").read_text())
+    return json.loads(path.read_text())
 
 
 RUN_FOLDERS = ("eval", "eval-hand", "eval-test", "sweep")  # --eval, --hand, --test, --sweep of another run
@@ -114,12 +118,19 @@ def main() -> None:
     ap.add_argument("--models", required=True, help="comma-separated model and baseline names, the table's columns")
     a = ap.parse_args()
     names = a.models.split(",")
-    files = [load(a.eval), load(a.hand), load(a.test), load(a.sweep)]
+    try:
+        files = [load(a.eval, required=True), load(a.hand, required=True), load(a.test, required=a.test is not None),
+                 load(a.sweep, required=a.sweep is not None)]  # fmt: skip
+    except FileNotFoundError as e:
+        ap.error(str(e))
     for spec in a.run:
         name, sep, folder = spec.partition("=")
         if not sep or not name or not folder:
             ap.error(f"--run wants NAME=DIR, got {spec!r}")
-        files = [merge(f, load(Path(folder) / sub), name) for f, sub in zip(files, RUN_FOLDERS)]
+        other = [load(Path(folder) / sub) for sub in RUN_FOLDERS]
+        if not any(other):
+            ap.error(f"--run {spec}: no {', '.join(RUN_FOLDERS)} folder with a metrics.json in {folder}")
+        files = [merge(f, o, name) for f, o in zip(files, other)]
     print(markdown(rows(*files, names), names))
 
 

@@ -95,7 +95,7 @@ def random_crop_shift(
         tx, ty = k[:, 0, 0, 0] * 2 / w, k[:, 0, 0, 1] * 2 / h
     else:
         zoom = crop_scale + (1 - crop_scale) * torch.rand(b, device=dev)  # side kept
-        tx, ty = [(torch.rand(b, device=dev) * 2 - 1) * (1 - zoom + 2 * shift_pad / s) for s in (w, h)]
+        tx, ty = [(torch.rand(b, device=dev) * 2 - 1) * shift_reach(zoom, shift_pad, s) for s in (w, h)]
     theta = torch.zeros(b, 2, 3, device=dev, dtype=x.dtype)
     theta[:, 0, 0], theta[:, 1, 1], theta[:, 0, 2], theta[:, 1, 2] = zoom, zoom, tx, ty
     if max_rotation:  # output pixel -> input pixel: zoom * R(a) in pixels (grid units are half-sides), then the shift
@@ -103,6 +103,13 @@ def random_crop_shift(
         cos, sin = torch.cos(a) * zoom, torch.sin(a) * zoom
         theta[:, 0, 0], theta[:, 0, 1], theta[:, 1, 0], theta[:, 1, 1] = cos, -sin * h / w, sin * w / h, cos
     return F.grid_sample(x, affine_grid(theta, h, w), mode="bilinear", padding_mode="border", align_corners=False)
+
+
+def shift_reach(zoom, shift_pad: float, size: int):
+    """How far (in grid half-sides) a crop keeping side fraction ``zoom`` may move: to the border, plus ``shift_pad``
+    pixels of ``size`` beyond it. ``random_crop_shift`` draws an offset in [-1, 1] times this per sample; test-time
+    views (``vidreward.models.tta``) draw theirs once from the same range."""
+    return 1 - zoom + 2 * shift_pad / size
 
 
 def affine_grid(theta: torch.Tensor, h: int, w: int) -> torch.Tensor:

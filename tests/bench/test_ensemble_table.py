@@ -48,3 +48,19 @@ def test_run_columns_and_missing_files(ensemble_table, tmp_path, monkeypatch, ca
     assert rows["VOC, test split of the training shards"] == ["–", "–", "–"]
     assert math.isnan(ensemble_table.rows({"by_seen_task_camera": evals(0.7, 0.9)["by_seen_task_camera"],
                                             "by_seen_task": {"unseen": {}}}, {}, {}, {}, ["hold_r"])[-1][1][0])  # fmt: skip
+
+
+def test_missing_evals_are_refused_in_one_line(ensemble_table, tmp_path, monkeypatch, capsys):
+    import pytest
+
+    write(tmp_path / "a" / "eval", evals(0.72, 0.9))
+    write(tmp_path / "a" / "hand", {"by_camera": {"hand": group(0.73, 0.8)}})
+    base = ["ensemble_table.py", "--eval", str(tmp_path / "a" / "eval"), "--hand", str(tmp_path / "a" / "hand"),
+            "--models", "hold_r"]  # fmt: skip
+    for extra, match in ((["--sweep", str(tmp_path / "nowhere")], "no metrics.json in"),
+                         (["--run", f"b={tmp_path / 'empty'}"], "no eval, eval-hand, eval-test, sweep folder"),
+                         (["--run", "b"], "wants NAME=DIR")):  # fmt: skip
+        monkeypatch.setattr(sys, "argv", base + extra)
+        with pytest.raises(SystemExit):
+            ensemble_table.main()
+        assert match in capsys.readouterr().err

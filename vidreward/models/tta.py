@@ -26,10 +26,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from vidreward.nn import affine_grid
+from vidreward.nn import affine_grid, shift_reach
 
 
-def check_tta(draws: int, crop_scale: float, shift_pad: float) -> None:
+def check_tta(draws: int, crop_scale: float, shift_pad: float, resolution: int | None = None) -> None:
     """The settings of a test-time augmentation, or a ValueError."""
     if int(draws) != draws or draws < 1:
         raise ValueError(f"draws must be a whole number >= 1, got {draws}")
@@ -37,6 +37,8 @@ def check_tta(draws: int, crop_scale: float, shift_pad: float) -> None:
         raise ValueError(f"crop_scale must be in (0, 1], got {crop_scale}")
     if shift_pad < 0:
         raise ValueError(f"shift_pad must be >= 0, got {shift_pad}")
+    if resolution is not None and resolution < 1:
+        raise ValueError(f"resolution must be a positive number of pixels, got {resolution}")
 
 
 class AugmentedReward:
@@ -52,14 +54,12 @@ class AugmentedReward:
         name: str = "tta",
         resolution: int | None = None,
     ):
-        check_tta(draws, crop_scale, shift_pad)
+        check_tta(draws, crop_scale, shift_pad, resolution)
         g = torch.Generator().manual_seed(int(seed))
         n = int(draws) - 1
         # draw 0 is the identity; the others as random_crop_shift draws them, once
         self.zoom = torch.cat([torch.ones(1), crop_scale + (1 - crop_scale) * torch.rand(n, generator=g)])
         self.offset = torch.cat([torch.zeros(1, 2), torch.rand(n, 2, generator=g) * 2 - 1])
-        if resolution is not None and resolution < 1:
-            raise ValueError(f"resolution must be a positive number of pixels, got {resolution}")
         self.member, self.name, self.shift_pad, self.resolution = member, name, float(shift_pad), resolution
         self.needs_goal = member.needs_goal
         self.anchored = getattr(member, "anchored", False)
@@ -78,9 +78,8 @@ class AugmentedReward:
         b, _, h, w = x.shape
         z, (ux, uy) = self.zoom[k], self.offset[k]
         sx, sy = (self.resolution, self.resolution) if self.resolution else (w, h)  # shift_pad is pixels of these
-        theta = torch.tensor(
-            [[z, 0.0, ux * (1 - z + 2 * self.shift_pad / sx)], [0.0, z, uy * (1 - z + 2 * self.shift_pad / sy)]]
-        )
+        tx, ty = ux * shift_reach(z, self.shift_pad, sx), uy * shift_reach(z, self.shift_pad, sy)
+        theta = torch.tensor([[z, 0.0, tx], [0.0, z, ty]])
         grid = affine_grid(theta.expand(b, 2, 3), h, w)
         out = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
         out = out.round_().clamp_(0, 255).to(torch.uint8).permute(0, 2, 3, 1).contiguous().numpy()

@@ -130,20 +130,15 @@ class TrainConfig:
             odd = [m for m in per_model if m not in known]
             if odd:
                 raise ValueError(f"{flag} names {', '.join(odd)}; choose from {', '.join(known)}")
-        odd = [m for m in self.ensemble if m not in self.models]
-        if odd:
-            raise ValueError(
-                f"--ensemble names {', '.join(odd)}, not trained in this run (--models {','.join(self.models)})"
-            )
-        if any(k < 2 for k in self.ensemble.values()):
-            raise ValueError(f"--ensemble needs at least 2 members per model, got {self.ensemble}")
-        odd = [m for m in self.tta if m not in self.models]
-        if odd:
-            raise ValueError(
-                f"--tta names {', '.join(odd)}, not trained in this run (--models {','.join(self.models)})"
-            )
-        if any(k < 2 for k in self.tta.values()):
-            raise ValueError(f"--tta needs at least 2 draws (the input and a view) per model, got {self.tta}")
+        for flag, counts, what in (("--ensemble", self.ensemble, "members"),
+                                   ("--tta", self.tta, "draws (the input and a view)")):  # fmt: skip
+            odd = [m for m in counts if m not in self.models]
+            if odd:
+                raise ValueError(
+                    f"{flag} names {', '.join(odd)}, not trained in this run (--models {','.join(self.models)})"
+                )
+            if any(k < 2 for k in counts.values()):
+                raise ValueError(f"{flag} needs at least 2 {what} per model, got {counts}")
         bad = [f"{m}={d}" for m, d in self.ema.items() if not 0.0 < d < 1.0]
         if bad:
             raise ValueError(f"--ema decays must be in (0, 1), got {', '.join(bad)}")
