@@ -49,7 +49,8 @@ def test_frames_and_goal_share_each_view_and_the_mean_is_over_views():
 
 
 @pytest.mark.parametrize(("kw", "match"), [({"draws": 0}, "draws"), ({"draws": 2.5}, "draws"),
-                                           ({"crop_scale": 0}, "crop_scale"), ({"shift_pad": -1}, "shift_pad")])  # fmt: skip
+                                           ({"crop_scale": 0}, "crop_scale"), ({"shift_pad": -1}, "shift_pad"),
+                                           ({"crop_scale": "0.8"}, "must be numbers"), ({"resolution": 0}, "resolution")])  # fmt: skip
 def test_bad_settings_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):
         AugmentedReward(PixelDistance(32), **kw)

@@ -31,6 +31,14 @@ from vidreward.nn import affine_grid, shift_reach
 
 def check_tta(draws: int, crop_scale: float, shift_pad: float, resolution: int | None = None) -> None:
     """The settings of a test-time augmentation, or a ValueError."""
+    given = {"draws": draws, "crop_scale": crop_scale, "shift_pad": shift_pad, "resolution": resolution}
+    odd = [
+        f"{k}={v!r}"
+        for k, v in given.items()
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)))
+    ]
+    if odd:
+        raise ValueError(f"test-time augmentation settings must be numbers, got {', '.join(odd)}")
     if int(draws) != draws or draws < 1:
         raise ValueError(f"draws must be a whole number >= 1, got {draws}")
     if not 0 < crop_scale <= 1:
