@@ -23,7 +23,8 @@ selected test. Both are reported, with the reward each buffer was collected unde
 
 writes ``OUT/alignment.csv`` and ``OUT/alignment.md`` (with the reward run whose models scored each row;
 ``--reward-run`` scores the same buffers with another run's models) and ``OUT/episodes.csv`` (each reward's
-per-episode mean and last value beside the dense return).
+per-episode mean and last value beside the dense return). A reward ``FORM:FOLDER`` (``hold_r:hold_r-ens-tta``)
+scores FORM with the run's model in FOLDER, as ``vidreward rl --reward-model FOLDER`` would.
 """
 
 from __future__ import annotations
@@ -85,13 +86,26 @@ def load_run(run: Path, rewards: list[str], reward_run: Path | None, expert_shar
     starts = dict(enumerate(c[0] for c in clips))
     scores, goal_level = {}, {}
     for n in rewards:
-        fn = frozen_reward(RewardSpec(n), clips[g][-1], cfg["size"], reward_run)
+        form, folder = parse_reward(n)
+        fn = frozen_reward(RewardSpec(form), clips[g][-1], cfg["size"], reward_run, model_folder=folder)
         scores[n] = score(fn, frames, episode, resets)
         goal_level[n] = float(np.median(score(fn, ends, ends_episode, starts)))
     cfg["goal_level"] = goal_level
     model_run = Path(reward_run).resolve()
     cfg["scored_by"] = model_run.relative_to(REPO) if model_run.is_relative_to(REPO) else model_run
     return cfg, data, scores
+
+
+def parse_reward(name: str) -> tuple[str, str | None]:
+    """``FORM[:FOLDER]`` → (FORM, FOLDER or None); FORM one of ``REWARDS``, FOLDER only for the model rewards."""
+    form, sep, folder = name.partition(":")
+    if form not in REWARDS:
+        raise ValueError(f"--rewards: {form!r} is not one of {', '.join(REWARDS)}")
+    if folder and form in BASELINE_REWARDS:
+        raise ValueError(f"--rewards: {name!r}: {form} is an untrained baseline; it reads no model folder")
+    if sep and not folder:
+        raise ValueError(f"--rewards: {name!r} names no model folder after ':'")
+    return form, folder or None
 
 
 def first_episodes(episode: np.ndarray, fraction: float = 0.25) -> np.ndarray:
@@ -167,7 +181,7 @@ def analyse(
         episodes += episode_rows(cfg, data, scores)
     rows = []
     for name, r in scores.items():
-        model_run = "-" if name in BASELINE_REWARDS else str(cfg["scored_by"])
+        model_run = "-" if parse_reward(name)[0] in BASELINE_REWARDS else str(cfg["scored_by"])
         rows.append({"task": cfg["task"], "collected_under": collected_under(cfg), "seed": cfg["seed"], "reward": name,
                      "model_run": model_run,
                      "transitions": len(r), "success_frac": round(float(success.mean()), 4),
@@ -186,7 +200,8 @@ def analyse(
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="RL run folders holding config.yaml and replay.npz")
-    ap.add_argument("--rewards", default=",".join(REWARDS), help="frozen rewards to score the frames with")
+    ap.add_argument("--rewards", default=",".join(REWARDS),
+                    help="frozen rewards to score the frames with; FORM:FOLDER reads the run's model in FOLDER")  # fmt: skip
     ap.add_argument(
         "--reward-run", type=Path, default=None, help="default: each run's own --reward-run, else runs/default"
     )
@@ -194,8 +209,10 @@ def main() -> None:
     ap.add_argument("--output", type=Path, required=True)
     a = ap.parse_args()
     for name in a.rewards.split(","):
-        if name not in REWARDS:
-            ap.error(f"--rewards: {name!r} is not one of {', '.join(REWARDS)}")
+        try:
+            parse_reward(name)
+        except ValueError as e:
+            ap.error(str(e))
     shards = [Path(p) for p in a.expert_shards.split(",")] if a.expert_shards else None
     rows, episodes = [], []
     for run in a.runs:

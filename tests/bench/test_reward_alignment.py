@@ -70,3 +70,11 @@ def test_hand_displacement_is_measured_from_each_episodes_first_step(alignment):
     data = {"episode": np.array([0, 1, 0, 1]), "t": np.array([0, 0, 1, 1]), "state": state, "next_state": nxt}
     data["state"][1, :3] = [1, 1, 1]  # episode 1 starts at (1, 1, 1), episode 0 at the origin
     np.testing.assert_allclose(alignment.hand_displacement(data), [1.0, 2.0, 3.0, 4.0])
+
+
+def test_a_reward_can_name_the_model_folder_that_scores_it(alignment):
+    assert alignment.parse_reward("hold_r") == ("hold_r", None)
+    assert alignment.parse_reward("hold_r:hold_r-ens-tta") == ("hold_r", "hold_r-ens-tta")
+    for bad, msg in (("pixel:hold_r", "untrained baseline"), ("hold_r:", "no model folder"), ("hold:x", "not one of")):
+        with pytest.raises(ValueError, match=msg):
+            alignment.parse_reward(bad)
