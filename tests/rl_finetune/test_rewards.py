@@ -294,3 +294,54 @@ def test_disc_grad_penalty_keeps_near_images_close_in_logit():
         assert ("disc/grad_penalty" in metrics) == (gp > 0)
         margins[gp] = float(disc.logit(pos[32:]).mean() - disc.logit(neg[32:]).mean())
     assert margins[0.0] > 4.0 and 0.0 < margins[10.0] < margins[0.0] / 4
+
+
+def test_deferred_scoring_scores_pending_frames_once_per_episode_when_first_sampled():
+    from vidreward.rl_finetune.relabel import Relabeller
+
+    class Counting:
+        needs_goal, anchored = True, True
+
+        def __init__(self):
+            self.calls = []
+
+        def reward(self, frames, goal, start=None):
+            self.calls.append((len(frames), np.ndim(start)))
+            return (frames.reshape(len(frames), -1).mean(1) - start.mean()).astype(np.float32)
+
+    model = Counting()
+    fn = RewardFunction(RewardSpec("ranking", plus_sparse=True), model, np.zeros((8, 8, 3), np.uint8))
+    rb = ReplayBuffer(40, 2, 3, 4, (8, 8, 3), horizon=10)
+    rel = Relabeller(fn, rb, deferred=True)
+    rb.start_episodes([0, 1], frames_of([10, 20]))
+    for t in range(4):  # two envs, episodes 0 and 1, frames brighter each step; stored unscored as the collector does
+        rb.add(np.zeros((2, 3)), np.zeros((2, 4)), np.zeros((2, 3)), frames_of([30 + t, 60 + t]), np.full(2, np.nan),
+               np.zeros(2), np.array([False, t == 3]), t, np.array([0, 1]))  # fmt: skip
+    assert rel.rewards(np.array([0])) is not None and rel.scored == rb.size == 8
+    assert model.calls == [(4, 3), (4, 3)]  # one call per episode, with its one start frame
+    expect = np.array([[30 + t - 10, 60 + t - 20 + (t == 3)] for t in range(4)], np.float32).ravel()
+    np.testing.assert_allclose(rb.base[:8], expect)  # each frame against its own episode's start, + sparse
+    rel.rewards(np.arange(8))
+    rel.score_pending()
+    assert len(model.calls) == 2  # nothing new stored: nothing scored again
+    Relabeller(fn, rb).score_pending()  # without deferral: a no-op
+    assert len(model.calls) == 2
+
+
+def test_one_start_frame_scores_like_the_same_start_given_per_frame(tmp_path):
+    from factories import brightness_clips, write_frame_shards
+
+    from vidreward.models import load_reward
+    from vidreward.pipeline.train import TrainConfig, run_train
+
+    clips = brightness_clips(6, 8)
+    root = write_frame_shards(tmp_path / "shards", clips, {c: "a" for c in clips},
+                              {c: ("validation" if i >= 5 else "train") for i, c in enumerate(clips)})  # fmt: skip
+    run_train(TrainConfig(shards=root, output=tmp_path / "run", models=["ranking"], steps=2, val_every=1,
+                          resolution=16, groups=4, frames_per_group=4, num_workers=0, threads=1))  # fmt: skip
+    m = load_reward(tmp_path / "run" / "ranking")
+    assert m.anchored
+    frames, goal, start = clips["clip05"], clips["clip05"][-1], clips["clip05"][0]
+    per_frame = m.reward(frames, goal, np.broadcast_to(start, frames.shape).copy())
+    np.testing.assert_allclose(m.reward(frames, goal, start), per_frame, rtol=1e-5, atol=1e-6)
+    assert not np.allclose(m.reward(frames, goal, frames[3]), per_frame)  # the start is read

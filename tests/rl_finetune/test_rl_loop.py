@@ -161,3 +161,22 @@ def test_expert_hold_and_grad_penalty_are_refused_without_an_online_expert_discr
     assert main(["rl", *COMMON, "--reward", "oracle", "--plus-sparse", "--output", out]) == 2
     assert "--reward oracle has none" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_deferred_scoring_stores_the_rewards_per_step_scoring_stores(tmp_path, expert_shards):
+    """No updates (every step a seed step): both runs collect the same frames, so their replays must hold the same
+    base rewards; a run that learns scores its pending frames when batches sample them, and stores no NaN."""
+    base = ["rl", *COMMON, "--reward", "pixel", "--plus-sparse", "--expert-shards", str(expert_shards)]
+    base[base.index("--seed-steps") + 1] = "200"
+    assert main([*base, "--output", str(tmp_path / "step")]) == 0
+    assert main([*base, "--deferred-scoring", "--output", str(tmp_path / "defer")]) == 0
+    step, defer = np.load(tmp_path / "step" / "replay.npz"), np.load(tmp_path / "defer" / "replay.npz")
+    np.testing.assert_array_equal(step["next_frame"], defer["next_frame"])
+    np.testing.assert_allclose(defer["base"], step["base"], rtol=1e-5, atol=1e-6)
+    learn = [*base, "--deferred-scoring", "--output", str(tmp_path / "learn")]
+    learn[learn.index("--seed-steps") + 1] = "60"
+    assert main(learn) == 0
+    replay = np.load(tmp_path / "learn" / "replay.npz")
+    assert np.isfinite(replay["base"]).all() and len(replay["base"]) == 200
+    tr = rows(tmp_path / "learn" / "train.csv")
+    assert float(tr[-1]["updates"]) > 0 and all(np.isfinite(float(r["base_reward_mean"])) for r in tr)

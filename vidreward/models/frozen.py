@@ -70,7 +70,7 @@ class FrozenReward:
     def reward(self, frames, goal=None, start=None) -> np.ndarray:
         """``frames`` (B, H, W, 3) uint8; ``goal`` (H, W, 3), (B, H, W, 3) uint8 or None -> (B,) float32.
         ``start`` (B, H, W, 3): each frame's episode start ``s_0``, for models anchored on it (ranking: Rank2Reward
-        ``u(s_0) = 0``); ignored by the others."""
+        ``u(s_0) = 0``), or (H, W, 3): one start for every frame (encoded once); ignored by the others."""
         frames = _as_tensor(frames, self.device)
         if frames.ndim != 4 or frames.shape[-1] != 3:
             raise ValueError(f"frames must be (B, H, W, 3), got {tuple(frames.shape)}")
@@ -94,7 +94,9 @@ class FrozenReward:
             else:
                 fg = self.model.encode(_as_tensor(goal[i : i + self.batch_size], self.device))
             if start is not None and self.anchored:
-                f0 = self._encode_memo(start[i : i + self.batch_size])
+                one = np.ndim(start) == 3
+                f0 = self._encode_memo(start[None] if one else start[i : i + self.batch_size])
+                f0 = f0.expand(fs.shape[0], -1) if one else f0
                 out.append(self.model.reward_from_features(fs, fg, f0))
             else:
                 out.append(self.model.reward_from_features(fs, fg))

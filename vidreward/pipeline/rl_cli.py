@@ -88,6 +88,12 @@ def _rl(p):
         help="render every training step even where the reward and agent use no pixels (speed comparisons)",
     )
     p.add_argument(
+        "--deferred-scoring",
+        action="store_true",
+        help="score training frames with the frozen reward a batch per episode (when first sampled, else at the "
+        "episode's end) instead of one frame per env every step: faster, the same rewards to float rounding",
+    )
+    p.add_argument(
         "--no-eval-learned-return",
         dest="eval_learned_return",
         action="store_false",

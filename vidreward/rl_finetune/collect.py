@@ -67,13 +67,17 @@ class Collector:
         learned: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
         record: bool = False,
         render: bool = True,
+        defer: bool = False,
     ) -> EpisodeResult:
         """One episode in every env. ``learned(base, next_frame)``: the full learned reward, summed into
         ``ret_learned`` (evaluation; training relabels it at sampling time instead); NaN when ``render=False`` and the
-        reward is computed from frames."""
+        reward is computed from frames. ``defer``: the base reward is left NaN for the caller to score later
+        (``Relabeller.score_pending``, a batch per episode instead of one frame per env every step)."""
         E = self.env.num_envs
         if not render and self.uses_pixels:
             raise ValueError("a pixel agent needs rendered frames")
+        if defer and learned is not None:
+            raise ValueError("an episode whose reward is scored later cannot sum its learned return now")
         scored = render or not self.reward_fn.spec.needs_frames  # else the base reward is NaN (not computable)
         state, frame = self.env.reset(render)
         ids = np.arange(self.episodes, self.episodes + E)
@@ -102,7 +106,7 @@ class Collector:
                 during_step()
             next_state, env_r, succ, next_frame = self.env.step_wait()
             t1 = time.perf_counter()
-            if scored:  # frame: the reset frames (s_0)
+            if scored and not defer:  # frame: the reset frames (s_0)
                 base = self.reward_fn.base(next_frame, env_r, succ, start=frame)
             else:
                 base = np.full(E, np.nan, np.float32)

@@ -84,6 +84,9 @@ class RLConfig:
     eval_episodes: int = 4
     eval_learned_return: bool = True  # render every evaluation to score it with the learned reward (else only the last)
     always_render: bool = False  # render training steps even when nothing looks at the frames (speed comparisons)
+    deferred_scoring: bool = False  # score training frames with the frozen reward a batch per episode (when sampled
+    # or at the episode's end; relabel.Relabeller) instead of one frame per env at every step: the same rewards to
+    # float rounding, so not the same run to the bit
     log_every: int = 500
     device: str = "cpu"
     threads: int = 1  # torch threads in the learner (env workers use one each)
@@ -199,7 +202,9 @@ class Workspace:
         side = cfg.size if self.render_train else 0  # sparse/oracle with state SAC store no frames
         self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
                                    self.env.action_dim, (side, side, 3), cfg.horizon)  # fmt: skip
-        self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives)
+        # Deferred scoring only where the base reward is the frozen model's or a baseline's score of the frame.
+        self.defer = cfg.deferred_scoring and (spec.name in MODEL_REWARDS or spec.name in BASELINE_REWARDS)
+        self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives, self.defer)
         out.mkdir(parents=True, exist_ok=True)
         self.train_log, eval_log = CSVLog(out / "train.csv", self.resumed), CSVLog(out / "eval.csv", self.resumed)
         self.evaluator = Evaluator(self.collector, self.agent, self.relabeller.online, cfg.eval_episodes, eval_log)
@@ -278,7 +283,10 @@ class Workspace:
     def train_episode(self) -> None:
         self._metrics = {}
         self.collector.episode(self.act, on_reset=self.start_episodes, during_step=self.update_agent,
-                               after_step=self.store, render=self.render_train)  # fmt: skip
+                               after_step=self.store, render=self.render_train, defer=self.defer)  # fmt: skip
+        t0 = time.perf_counter()
+        self.relabeller.score_pending()  # the episode's frames no sampled batch has needed yet
+        self.collector.time_total += time.perf_counter() - t0
 
     def evaluate(self) -> dict:
         """An evaluation; rendered when it is the last (its frames are recorded), when the agent acts on pixels, or
@@ -288,12 +296,13 @@ class Workspace:
         return self.evaluator(self.step, render=render)
 
     def log_train(self) -> None:
+        self.relabeller.score_pending()  # the logged base rewards include this episode's latest frames
         n = self.replay.size
         recent = self.replay.base[max(0, n - self.cfg.log_every) : n]
         elapsed = time.time() - self._t_start
         c = self.collector
         row = {"step": self.step, "steps_per_s": round((self.step - self._step_start) / max(elapsed, 1e-9), 2),
-               "reward_time_frac": round(c.time_reward / max(c.time_total, 1e-9), 4),
+               "reward_time_frac": round((c.time_reward + self.relabeller.time_scoring) / max(c.time_total, 1e-9), 4),
                "base_reward_mean": float(recent.mean()) if len(recent) else math.nan,
                "base_reward_std": float(recent.std()) if len(recent) else math.nan,
                "updates": self.updates, **{k: float(v) for k, v in self._metrics.items()}}  # fmt: skip
@@ -302,6 +311,7 @@ class Workspace:
     # --- checkpoints --------------------------------------------------------------------------------------
     def save(self) -> None:
         out = self.cfg.output
+        self.relabeller.score_pending()  # a saved replay holds no unscored frame
         state = {"agent": self.agent.state_dict(), "step": self.step, "updates": self.updates,
                  "episode_counter": self.collector.episodes, "rng": self.rng.bit_generator.state,
                  "reward_scale": self.reward_fn.scale, "torch_rng": torch.get_rng_state()}  # fmt: skip
@@ -325,6 +335,7 @@ class Workspace:
             self.discriminator.load_state_dict(state["disc"])
             self.discriminator.opt.load_state_dict(state["disc_opt"])
         self.replay.load(out / "replay.npz")
+        self.relabeller.scored = self.replay.size  # saved after an episode: every stored frame is scored
 
     # --- the run ------------------------------------------------------------------------------------------
     def run(self) -> dict:
