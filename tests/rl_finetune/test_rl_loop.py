@@ -180,3 +180,9 @@ def test_deferred_scoring_stores_the_rewards_per_step_scoring_stores(tmp_path, e
     assert np.isfinite(replay["base"]).all() and len(replay["base"]) == 200
     tr = rows(tmp_path / "learn" / "train.csv")
     assert float(tr[-1]["updates"]) > 0 and all(np.isfinite(float(r["base_reward_mean"])) for r in tr)
+    # Resumed, it keeps the saved frames' rewards and scores only what it collects after them.
+    more = [*learn[: learn.index("--steps") + 1], "300", *learn[learn.index("--steps") + 2 :], "--resume"]
+    assert main(more) == 0
+    after = np.load(tmp_path / "learn" / "replay.npz")
+    assert len(after["base"]) == 300 and np.isfinite(after["base"]).all()
+    np.testing.assert_array_equal(after["base"][:200], replay["base"])
