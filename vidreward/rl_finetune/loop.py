@@ -39,7 +39,7 @@ from vidreward.rl_finetune.evaluation import Evaluator
 from vidreward.rl_finetune.expert import ExpertPositives, check_hold, expert_frames, goal_image
 from vidreward.rl_finetune.relabel import Relabeller
 from vidreward.rl_finetune.replay import ReplayBuffer
-from vidreward.rl_finetune.rewards import BASELINE_REWARDS, MODEL_REWARDS, RewardFunction, RewardSpec, frozen_reward
+from vidreward.rl_finetune.rewards import MODEL_REWARDS, RewardFunction, RewardSpec, frozen_reward
 from vidreward.rl_finetune.sac import SACAgent, SACConfig, check_noise_beta
 
 log = logging.getLogger(__name__)
@@ -202,8 +202,7 @@ class Workspace:
         side = cfg.size if self.render_train else 0  # sparse/oracle with state SAC store no frames
         self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
                                    self.env.action_dim, (side, side, 3), cfg.horizon)  # fmt: skip
-        # Deferred scoring only where the base reward is the frozen model's or a baseline's score of the frame.
-        self.defer = cfg.deferred_scoring and (spec.name in MODEL_REWARDS or spec.name in BASELINE_REWARDS)
+        self.defer = cfg.deferred_scoring and spec.scores_frames  # nothing to defer in the other base rewards
         self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives, self.defer)
         out.mkdir(parents=True, exist_ok=True)
         self.train_log, eval_log = CSVLog(out / "train.csv", self.resumed), CSVLog(out / "eval.csv", self.resumed)
@@ -219,7 +218,7 @@ class Workspace:
         """The reward function, and the discriminator's positives (expert frames; VICE: their goal frames)."""
         cfg = self.cfg
         goal, positives = None, None
-        if spec.uses_disc or spec.uses_model or spec.name in BASELINE_REWARDS:
+        if spec.uses_disc or spec.scores_frames:
             if not cfg.expert_shards:
                 raise ValueError(f"--reward {cfg.reward} needs --expert-shards with clips of {cfg.task}")
             frames, goal, ends = expert_frames(cfg.expert_shards, cfg.task, cfg.camera, cfg.size)

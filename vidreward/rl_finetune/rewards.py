@@ -68,6 +68,11 @@ class RewardSpec:
         return self.name in MODEL_REWARDS
 
     @property
+    def scores_frames(self) -> bool:
+        """Whether the base reward is a frozen model's or a baseline distance's score of each frame."""
+        return self.name in MODEL_REWARDS or self.name in BASELINE_REWARDS
+
+    @property
     def needs_frames(self) -> bool:
         """False for rewards computed from the simulator alone (no rendering needed to collect them)."""
         return self.name not in FRAME_FREE_REWARDS
@@ -114,7 +119,7 @@ class RewardFunction:
             return env_reward.astype(np.float32)
         if name == "constant":
             r = np.full(len(success), INITIAL_LEVEL, np.float32)
-        elif name in MODEL_REWARDS or name in BASELINE_REWARDS:
+        elif self.spec.scores_frames:
             r = self._raw(frames, start) / self.scale
         else:  # gail / airl / vice: all in the D term, added at sampling
             r = np.zeros(len(frames), np.float32)
