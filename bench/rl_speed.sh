@@ -4,15 +4,8 @@
 # --always-render (an oracle run needs no frames and by default renders none), so the ratio is the learned
 # reward's own cost; `oracle-norender` is the default oracle run. Needs `make train` (runs/default).
 # Writes bench/results/rl-speed/<run>/train.csv and prints "<run> <step>,<steps/s>,<reward share of step time>".
-cd "$(dirname "$0")/.."
-export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
+source "$(dirname "$0")/rl_timed_run.sh"
 out=bench/results/rl-speed
-run() {
-  name=$1; shift; rm -rf "$out/$name"
-  .venv/bin/vidreward rl --task drawer-open-v3 --steps 3000 --seed-steps 1000 --eval-every 3000 --eval-episodes 2 \
-    --log-every 1000 --reward-run runs/default --output "$out/$name" "$@" > "$out/$name.log" 2>&1
-  echo "$name $(tail -1 "$out/$name/train.csv" | cut -d, -f1-3)"
-}
 mkdir -p "$out"
 run oracle --reward oracle --always-render
 run rank2reward --reward rank2reward
