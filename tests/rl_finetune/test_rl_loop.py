@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from vidreward.pipeline.cli import main
+from vidreward.rl_finetune.loop import RLConfig
 
 
 def rows(path):
@@ -186,3 +187,6 @@ def test_deferred_scoring_stores_the_rewards_per_step_scoring_stores(tmp_path, e
     after = np.load(tmp_path / "learn" / "replay.npz")
     assert len(after["base"]) == 300 and np.isfinite(after["base"]).all()
     np.testing.assert_array_equal(after["base"][:200], replay["base"])
+    for reward in ("sparse", "gail"):  # nothing of theirs is scored per frame: the flag would do nothing
+        with pytest.raises(ValueError, match="--deferred-scoring is for"):
+            RLConfig(task="reach-v3", reward=reward, output=tmp_path / reward, deferred_scoring=True)

@@ -131,6 +131,10 @@ class RLConfig:
         check_hold(self.expert_hold)
         check_grad_penalty(self.disc_grad_penalty)
         uses_disc = spec.uses_disc
+        if self.deferred_scoring and not spec.scores_frames:
+            raise ValueError(
+                f"--deferred-scoring is for the rewards a frozen model or a baseline scores per frame, not {self.reward}"
+            )
         if self.disc_grad_penalty and not uses_disc:
             raise ValueError(f"--disc-grad-penalty is for the rewards with an online D, not {self.reward}")
         if self.expert_hold and (not uses_disc or self.reward == "vice"):
@@ -202,7 +206,7 @@ class Workspace:
         side = cfg.size if self.render_train else 0  # sparse/oracle with state SAC store no frames
         self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
                                    self.env.action_dim, (side, side, 3), cfg.horizon)  # fmt: skip
-        self.defer = cfg.deferred_scoring and spec.scores_frames  # nothing to defer in the other base rewards
+        self.defer = cfg.deferred_scoring  # RLConfig refuses it where the base reward scores no frame
         self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives, self.defer)
         out.mkdir(parents=True, exist_ok=True)
         self.train_log, eval_log = CSVLog(out / "train.csv", self.resumed), CSVLog(out / "eval.csv", self.resumed)
