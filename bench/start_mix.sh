@@ -1,0 +1,65 @@
+#!/bin/bash
+# Half the training episodes start with the hand anywhere in the workspace: `make demo`'s 24 episodes per task (every
+# one from the task's own hand start) plus 24 more per task rendered with the same flags and `--start-anywhere`, in
+# the same 12 pose groups (episodes 24-47 of seed 0, so they share the first 24's camera poses, random views and
+# appearance: 4 episodes per group). Every expert clip of the default data starts from one arm pose, so "the arm has
+# moved far from it" stands in for progress (docs/BENCHMARKS.md, "Off-expert states without an RL run"); with half
+# the clips starting anywhere that reading fails on half the data, while the default starts the RL policy resets to
+# stay covered. The added episodes all train; the first 24 keep their splits (validation, the test split) so
+# best.pt is still chosen on default-start clips. Then HOLD-R and HOLD-C as `make train` trains one of each, the
+# held-out eval, and the alignment check on the pink-noise benchmark's own buffers. Resumable.
+#   nohup bash bench/start_mix.sh > /work/mix/log.txt 2>&1 &
+# Variables: W (work folder, /work/mix), DATA (make demo's data: data), MODELS (hold_r,hold_c), THREADS.
+set -e
+cd "$(dirname "$0")/.."
+export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
+VR=.venv/bin/vidreward
+W=${W:-/work/mix}
+DATA=${DATA:-data}
+MODELS=${MODELS:-hold_r,hold_c}
+THREADS=${THREADS:-}
+N=$(make -s print-EPISODES)
+FLAGS="$(make -s print-TRAIN_RENDER_FLAGS | sed "s/--episodes $N/--episodes $((2 * N))/") --start-anywhere"
+mkdir -p "$W"
+# 1. make demo's clips (their episode records, so render-demos skips them) plus N anywhere-start episodes per task.
+if [ ! -f "$W/demos/done" ]; then
+  [ -f "$DATA/demos/labels/train.json" ] || { echo "start_mix: run make shards first ($DATA/demos)" >&2; exit 1; }
+  [ -d "$W/demos" ] || cp -r "$DATA/demos" "$W/demos"
+  $VR render-demos --tasks "$(make -s print-DEMO_TASKS)" $FLAGS --output "$W/demos"
+  # render-demos split the 2N episodes as one set; give the first N their make demo splits back, the rest to train
+  .venv/bin/python - "$DATA/demos/labels" "$W/demos/labels" "$N" <<'EOF'
+import json, sys
+from pathlib import Path
+orig, new, n = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3])
+splits = ("train", "validation", "test")
+entries = [e for s in splits for e in json.loads((new / f"{s}.json").read_text())]
+home = {e["id"]: s for s in splits for e in json.loads((orig / f"{s}.json").read_text())}
+out = {s: [] for s in splits}
+for e in entries:
+    if e["episode"] < n:
+        out[home[e["id"]]].append(e)  # KeyError: an id make demo's data lacks
+    else:
+        out["train"].append(e)
+for s in splits:
+    (new / f"{s}.json").write_text(json.dumps(sorted(out[s], key=lambda e: e["id"]), indent=1))
+    print(f"start_mix: {s}: {len(out[s])} clips")
+EOF
+  touch "$W/demos/done"
+fi
+# 2. Shards: make demo's committed clips are copied, only the new ones decoded.
+if [ ! -f "$W/shards/done" ]; then
+  [ -d "$W/shards" ] || cp -r "$DATA/shards" "$W/shards"
+  $VR shards --source ssv2 --input "$W/demos" --output "$W/shards" --size 64 --workers 2
+  touch "$W/shards/done"
+fi
+# 3. One model of each, with make train's budgets, future goals and precision.
+$VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps "$(make -s print-TRAIN_STEPS)" \
+  --model-steps "$(make -s print-MODEL_STEPS)" --future-goals "$(make -s print-FUTURE_GOALS)" \
+  --precision "$(make -s print-PRECISION)" ${THREADS:+--threads $THREADS} --resume
+# 4. Held-out clips (make eval's first set) and the benchmark's buffers.
+[ -f "$W/run/eval/metrics.json" ] || $VR eval --run "$W/run" --shards "$DATA/shards-eval" --split test --output "$W/run/eval"
+B=bench/results/rl-work/rl-pink
+[ -f "$W/run/alignment/alignment.md" ] || .venv/bin/python bench/reward_alignment.py \
+  $B/button-press-v3/hold_c/seed0 $B/button-press-v3/rank2reward/seed0 $B/coffee-button-v3/hold_c/seed0 \
+  $B/door-close-v3/hold_c/seed0 --rewards "$MODELS,pixel" --reward-run "$W/run" --output "$W/run/alignment"
+echo "start_mix: done"
