@@ -3,6 +3,7 @@ reference in a panel of its own (curves-vs-sparse.png)."""
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 
@@ -91,8 +92,10 @@ def plot_against(curves: dict, verdicts: dict, path: Path, reference: str = "spa
             ax.tick_params(labelsize=6)
             if j == 0:
                 ax.set_ylabel(reward, fontsize=6.5)
-    fig.suptitle(f"each reward (blue) against {reference} (grey, dashed): success IQM over seeds, 95 % bands; "
-                 f"x: env steps", fontsize=8)  # fmt: skip
-    fig.tight_layout(rect=(0, 0, 1, 0.985))
+    title = f"each reward (blue) against {reference} (grey, dashed): success IQM over seeds, 95 % bands; x: env steps"
+    # about 14 characters an inch at 8 pt: wrapped, or a figure of one or two tasks cuts the title at both edges
+    lines = textwrap.wrap(title, width=int(14 * fig.get_figwidth()))
+    fig.suptitle("\n".join(lines), fontsize=8, y=0.998, va="top")
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.06 * len(lines) / fig.get_figheight()))
     fig.savefig(path, dpi=110)
     plt.close(fig)
