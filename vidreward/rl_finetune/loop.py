@@ -206,8 +206,8 @@ class Workspace:
         side = cfg.size if self.render_train else 0  # sparse/oracle with state SAC store no frames
         self.replay = ReplayBuffer(cfg.steps + cfg.num_envs * cfg.horizon, cfg.num_envs, self.env.state_dim,
                                    self.env.action_dim, (side, side, 3), cfg.horizon)  # fmt: skip
-        self.defer = cfg.deferred_scoring  # RLConfig refuses it where the base reward scores no frame
-        self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives, self.defer)
+        # deferred scoring: RLConfig refuses it where the base reward scores no frame
+        self.relabeller = Relabeller(self.reward_fn, self.replay, self.discriminator, positives, cfg.deferred_scoring)
         out.mkdir(parents=True, exist_ok=True)
         self.train_log, eval_log = CSVLog(out / "train.csv", self.resumed), CSVLog(out / "eval.csv", self.resumed)
         self.evaluator = Evaluator(self.collector, self.agent, self.relabeller.online, cfg.eval_episodes, eval_log)
@@ -286,7 +286,7 @@ class Workspace:
     def train_episode(self) -> None:
         self._metrics = {}
         self.collector.episode(self.act, on_reset=self.start_episodes, during_step=self.update_agent,
-                               after_step=self.store, render=self.render_train, defer=self.defer)  # fmt: skip
+                               after_step=self.store, render=self.render_train, defer=self.cfg.deferred_scoring)  # fmt: skip
         t0 = time.perf_counter()
         self.relabeller.score_pending()  # the episode's frames no sampled batch has needed yet
         self.collector.time_total += time.perf_counter() - t0
