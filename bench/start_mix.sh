@@ -10,6 +10,7 @@
 # held-out eval, and the alignment check on the pink-noise benchmark's own buffers. Resumable.
 #   nohup bash bench/start_mix.sh > /work/mix/log.txt 2>&1 &
 # Variables: W (work folder, /work/mix), DATA (make demo's data: data), MODELS (hold_r,hold_c), THREADS.
+# make's own variables reach it from the environment (e.g. PRECISION=fp32 to train as an fp32-only CPU does).
 set -e
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
@@ -20,6 +21,10 @@ MODELS=${MODELS:-hold_r,hold_c}
 THREADS=${THREADS:-}
 N=$(make -s print-EPISODES)
 FLAGS="$(make -s print-TRAIN_RENDER_FLAGS | sed "s/--episodes $N/--episodes $((2 * N))/") --start-anywhere"
+case " $FLAGS " in  # a Makefile whose flags no longer read "--episodes N" would render nothing new, silently
+  *" --episodes $((2 * N)) "*) ;;
+  *) echo "start_mix: no '--episodes $N' in make's TRAIN_RENDER_FLAGS to double: $FLAGS" >&2; exit 1;;
+esac
 mkdir -p "$W"
 # 1. make demo's clips (their episode records, so render-demos skips them) plus N anywhere-start episodes per task.
 if [ ! -f "$W/demos/done" ]; then
@@ -59,7 +64,10 @@ $VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps "$(m
 # 4. Held-out clips (make eval's first set) and the benchmark's buffers.
 [ -f "$W/run/eval/metrics.json" ] || $VR eval --run "$W/run" --shards "$DATA/shards-eval" --split test --output "$W/run/eval"
 B=bench/results/rl-work/rl-pink
-[ -f "$W/run/alignment/alignment.md" ] || .venv/bin/python bench/reward_alignment.py \
+if [ ! -d "$B/button-press-v3/hold_c/seed0" ]; then  # the buffers live only where `make bench-rl` ran (not committed)
+  echo "start_mix: no benchmark buffers under $B; alignment check skipped (make bench-rl writes them)" >&2
+elif [ ! -f "$W/run/alignment/alignment.md" ]; then .venv/bin/python bench/reward_alignment.py \
   $B/button-press-v3/hold_c/seed0 $B/button-press-v3/rank2reward/seed0 $B/coffee-button-v3/hold_c/seed0 \
   $B/door-close-v3/hold_c/seed0 --rewards "$MODELS,pixel" --reward-run "$W/run" --output "$W/run/alignment"
+fi
 echo "start_mix: done"
