@@ -57,9 +57,12 @@ if [ ! -f "$W/shards/done" ]; then
   $VR shards --source ssv2 --input "$W/demos" --output "$W/shards" --size 64 --workers 2
   touch "$W/shards/done"
 fi
-# 3. One model of each, with make train's budgets, future goals and precision.
+# 3. One model of each, with make train's per-model flags: budgets, future goals, crop scale (the ranking model's), pairing
+#    (the discriminator's) and precision; no ensemble, no test-time views.
+CROP=$(make -s print-MODEL_CROP_SCALE) PAIRING=$(make -s print-MODEL_PAIRING)
 $VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps "$(make -s print-TRAIN_STEPS)" \
   --model-steps "$(make -s print-MODEL_STEPS)" --future-goals "$(make -s print-FUTURE_GOALS)" \
+  ${CROP:+--model-crop-scale $CROP} ${PAIRING:+--model-pairing $PAIRING} \
   --precision "$(make -s print-PRECISION)" ${THREADS:+--threads $THREADS} --resume
 # 4. Held-out clips (make eval's first set) and the benchmark's buffers.
 [ -f "$W/run/eval/metrics.json" ] || $VR eval --run "$W/run" --shards "$DATA/shards-eval" --split test --output "$W/run/eval"
