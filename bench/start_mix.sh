@@ -9,7 +9,8 @@
 # best.pt is still chosen on default-start clips. Then HOLD-R and HOLD-C as `make train` trains one of each, the
 # held-out eval, and the alignment check on the pink-noise benchmark's own buffers. Resumable.
 #   nohup bash bench/start_mix.sh > /work/mix/log.txt 2>&1 &
-# Variables: W (work folder, /work/mix), DATA (make demo's data: data), MODELS (hold_r,hold_c), THREADS.
+# Variables: W (work folder, /work/mix), DATA (make demo's data: data), MODELS (hold_r,hold_c), THREADS, SEED (the
+# training seed, 0) and RUN (the run folder, $W/run; a second seed trains into its own folder on the same clips).
 # make's own variables reach it from the environment (e.g. PRECISION=fp32 to train as an fp32-only CPU does).
 set -e
 cd "$(dirname "$0")/.."
@@ -19,6 +20,8 @@ W=${W:-/work/mix}
 DATA=${DATA:-data}
 MODELS=${MODELS:-hold_r,hold_c}
 THREADS=${THREADS:-}
+SEED=${SEED:-0}
+RUN=${RUN:-$W/run}
 N=$(make -s print-EPISODES)
 FLAGS="$(make -s print-TRAIN_RENDER_FLAGS | sed "s/--episodes $N/--episodes $((2 * N))/") --start-anywhere"
 case " $FLAGS " in  # a Makefile whose flags no longer read "--episodes N" would render nothing new, silently
@@ -60,17 +63,17 @@ fi
 # 3. One model of each, with make train's per-model flags: budgets, future goals, crop scale (the ranking model's), pairing
 #    (the discriminator's) and precision; no ensemble, no test-time views.
 CROP=$(make -s print-MODEL_CROP_SCALE) PAIRING=$(make -s print-MODEL_PAIRING)
-$VR train --shards "$W/shards" --output "$W/run" --models "$MODELS" --steps "$(make -s print-TRAIN_STEPS)" \
+$VR train --shards "$W/shards" --output "$RUN" --models "$MODELS" --seed "$SEED" --steps "$(make -s print-TRAIN_STEPS)" \
   --model-steps "$(make -s print-MODEL_STEPS)" --future-goals "$(make -s print-FUTURE_GOALS)" \
   ${CROP:+--model-crop-scale $CROP} ${PAIRING:+--model-pairing $PAIRING} \
   --precision "$(make -s print-PRECISION)" ${THREADS:+--threads $THREADS} --resume
 # 4. Held-out clips (make eval's first set) and the benchmark's buffers.
-[ -f "$W/run/eval/metrics.json" ] || $VR eval --run "$W/run" --shards "$DATA/shards-eval" --split test --output "$W/run/eval"
+[ -f "$RUN/eval/metrics.json" ] || $VR eval --run "$RUN" --shards "$DATA/shards-eval" --split test --output "$RUN/eval"
 B=bench/results/rl-work/rl-pink
 if [ ! -d "$B/button-press-v3/hold_c/seed0" ]; then  # the buffers live only where `make bench-rl` ran (not committed)
   echo "start_mix: no benchmark buffers under $B; alignment check skipped (make bench-rl writes them)" >&2
-elif [ ! -f "$W/run/alignment/alignment.md" ]; then .venv/bin/python bench/reward_alignment.py \
+elif [ ! -f "$RUN/alignment/alignment.md" ]; then .venv/bin/python bench/reward_alignment.py \
   $B/button-press-v3/hold_c/seed0 $B/button-press-v3/rank2reward/seed0 $B/coffee-button-v3/hold_c/seed0 \
-  $B/door-close-v3/hold_c/seed0 --rewards "$MODELS,pixel" --reward-run "$W/run" --output "$W/run/alignment"
+  $B/door-close-v3/hold_c/seed0 --rewards "$MODELS,pixel" --reward-run "$RUN" --output "$RUN/alignment"
 fi
 echo "start_mix: done"
