@@ -29,6 +29,9 @@ Evidence, small and plain, committed (``--commit`` commits each finished run's f
     docs/results/rl/curves.csv                         task, reward, step, runs, success_iqm, band_lo, band_hi
     docs/results/rl/improvement.csv                    task, reward, against, runs, against_runs, p_improve, ci_lo,
                                                        ci_hi: rliable's probability of improvement in final success
+    docs/results/<folder>/reference.json               the --reference-results (and --reference-rewards) a folder's
+                                                       summary borrows: later runs and ``summary`` without the
+                                                       flags reuse them (``--no-reference`` forgets them)
 
 (``docs/results/rl-agent/`` for the agent suite.) Aggregation (rliable's IQM with stratified bootstrap intervals) and
 figures: ``rl_summary.py``, ``rl_plots.py``; reward column names: ``rl_columns.py``. Run folders (checkpoints,
@@ -327,6 +330,26 @@ def commit(paths: list[Path], message: str) -> None:
         time.sleep(2)
 
 
+def remember_reference(root: Path, results: str | None, rewards: list[str] | None, forget: bool) -> dict | None:
+    """The reference a results folder's summary borrows from, kept in its ``reference.json``: given flags replace
+    it, ``forget`` removes it, no flags read it back, so a later run of one cell rewrites the same table."""
+    path = root / "reference.json"
+    if forget:
+        path.unlink(missing_ok=True)
+        return None
+    if results is not None:
+        root.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"results": results, "rewards": rewards}, indent=1) + "\n")
+    if not path.exists():
+        return None
+    kept = json.loads(path.read_text())
+    if not (DOCS / kept["results"]).is_dir():
+        raise SystemExit(
+            f"{path}: reference folder {DOCS / kept['results']} is gone (give --reference-results or --no-reference)"
+        )
+    return kept
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("suite", choices=["rewards", "agent", "summary"])
@@ -370,6 +393,8 @@ def main(argv: list[str] | None = None) -> None:
         default=None,
         help="only these rewards' cells from --reference-results (comma-separated; default every one)",
     )
+    ap.add_argument("--no-reference", action="store_true",
+                    help="summarise --results from its own runs only, and forget the reference it remembered")  # fmt: skip
     ap.add_argument("--results", default=None,
                     help="evidence folder under docs/results (default rl, or rl-agent for the agent suite); a benchmark "
                          "with other settings (e.g. --horizon) needs its own, so that its runs never mix with these")  # fmt: skip
@@ -393,16 +418,28 @@ def main(argv: list[str] | None = None) -> None:
     else:
         root = DOCS / (a.results or "rl")
         names = a.rewards.split(",")
-    reference = DOCS / a.reference_results if a.reference_results else None
-    if reference is not None and not reference.is_dir():
-        ap.error(f"--reference-results {a.reference_results}: no folder {reference}")
-    if a.reference_rewards and reference is None:
+    if a.reference_rewards and not a.reference_results:
         ap.error("--reference-rewards needs --reference-results (the folder to read those rewards' runs from)")
-    ref_rewards = a.reference_rewards.split(",") if a.reference_rewards else None
+    if a.reference_results and a.no_reference:
+        ap.error("--reference-results and --no-reference: give one")
+    reference, ref_rewards = None, None
+    if a.reference_results:
+        reference = DOCS / a.reference_results
+        if not reference.is_dir():
+            ap.error(f"--reference-results {a.reference_results}: no folder {reference}")
+        ref_rewards = a.reference_rewards.split(",") if a.reference_rewards else None
+    summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
+    if a.suite == "summary" and a.results:
+        remembered = remember_reference(summary_roots[0], a.reference_results, ref_rewards, a.no_reference)
+        if remembered is not None and reference is None:
+            reference, ref_rewards = DOCS / remembered["results"], remembered["rewards"]
     jobs = [(s, t, n) for s in seeds for t in tasks for n in names]
     if a.order == "task-major":
         jobs.sort(key=lambda j: (j[1], j[2], j[0]))
     if a.suite != "summary":
+        remembered = remember_reference(root, a.reference_results, ref_rewards, a.no_reference)
+        if remembered is not None and reference is None:
+            reference, ref_rewards = DOCS / remembered["results"], remembered["rewards"]
         for seed, task, name in jobs:
             evidence = root / task / name / f"seed{seed}"
             shared = (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
@@ -451,10 +488,10 @@ def main(argv: list[str] | None = None) -> None:
                         root / "curves.png",
                         *root.glob("curves-vs-*.png"),
                         *root.glob("improvement.csv"),
+                        *root.glob("reference.json"),
                     ],
                     f"bench-rl: {root.name} summary",
                 )
-    summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
     for r in summary_roots if a.suite == "summary" else [root]:
         rows = summarise(r, bench_tasks=all_tasks, reference=reference, reference_rewards=ref_rewards)
         print((r / "summary.md").read_text() if rows else f"no finished runs under {r}")

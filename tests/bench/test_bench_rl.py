@@ -507,3 +507,30 @@ def test_summary_reports_the_probability_of_improvement_over_sparse(tmp_path, rl
     table = (tmp_path / "summary.md").read_text()
     line = next(x for x in table.splitlines() if x.startswith("| hold_r | 1.00"))
     assert line == "| hold_r | 1.00 [1.00, 1.00] (3 v 3) | 0.50 [—, 1 run] (1 v 3) | 0.75 [—, 1 run] (4 v 6) |"
+
+
+def test_a_folder_remembers_its_reference_for_later_summaries(tmp_path, bench_rl, monkeypatch, capsys):
+    """A cell finished later (bench_rl rewards without the reference flags) rewrites the same table, borrowed
+    cells included; --no-reference forgets them."""
+    monkeypatch.setattr(bench_rl, "DOCS", tmp_path)
+    for seed in range(2):
+        write_run(tmp_path / "study", "a-v3", "rank2reward", seed, [0, 0.5, 0.8, 0.9, 1.0])
+        write_run(tmp_path / "main", "a-v3", "sparse", seed, [0, 0, 0, 0.1, 0.2])
+        write_run(tmp_path / "main", "a-v3", "gail", seed, [0, 0, 0, 0, 0])
+    args = ["summary", "--results", "study", "--all-tasks", "a-v3"]
+    bench_rl.main([*args, "--reference-results", "main", "--reference-rewards", "sparse"])
+    assert json.loads((tmp_path / "study" / "reference.json").read_text()) == {"results": "main", "rewards": ["sparse"]}
+
+    def cells():
+        with (tmp_path / "study" / "summary.csv").open() as f:
+            return {(r["task"], r["reward"], r.get("source")) for r in csv.DictReader(f)}
+
+    assert cells() == {("a-v3", "rank2reward", ""), ("a-v3", "sparse", "main")}
+    (tmp_path / "study" / "summary.csv").unlink()
+    bench_rl.main(args)  # no flags: the remembered reference
+    assert cells() == {("a-v3", "rank2reward", ""), ("a-v3", "sparse", "main")}
+    bench_rl.main([*args, "--no-reference"])
+    assert cells() == {("a-v3", "rank2reward", None)} and not (tmp_path / "study" / "reference.json").exists()
+    with pytest.raises(SystemExit):
+        bench_rl.main([*args, "--no-reference", "--reference-results", "main"])
+    assert "--reference-results and --no-reference: give one" in capsys.readouterr().err
