@@ -1,0 +1,159 @@
+model: ranking
+train:
+  shards: /work/mix/shards
+  output: /work/mix/run-seed1
+  models:
+  - ranking
+  steps: 3000
+  model_steps:
+    ranking: 6000
+    hold_r: 6000
+  ensemble: {}
+  tta: {}
+  ema: {}
+  groups: 16
+  frames_per_group: 8
+  lr: 0.0003
+  weight_decay: 1.0e-05
+  device: cpu
+  seed: 1
+  val_every: 250
+  val_clips: 64
+  num_workers: 1
+  resolution: 64
+  encoder: conv
+  pretrained_path: null
+  finetune: false
+  augment: true
+  rotate: 0.0
+  hflip: 0.0
+  shared_draw: false
+  cross_view_prob: 0.5
+  pairing: concat
+  model_pairing:
+    discriminator: early
+  model_crop_scale:
+    ranking: 1.0
+  future_goals:
+    hold_r: 0.5
+  alpha: 0.5
+  holdout_labels: []
+  val_fraction: 0.15
+  resume: true
+  force: false
+  threads: null
+  jobs: 1
+  precision: fp32
+model_config:
+  encoder:
+    kind: conv
+    resolution: 64
+    feature_dim: 128
+    channels: 32
+    pretrained_path: null
+    finetune: false
+    augment: true
+    shift_pad: 4
+    crop_scale: 1.0
+    color_jitter: 0.2
+    rotate: 0.0
+    hflip: 0.0
+    shared_draw: false
+  hidden: 256
+  goal_conditioned: true
+  reward_scale: 1.0
+  margin: 0.2
+  pos_window_s: 0.2
+  neg_window_s: 0.4
+  embed_dim: 32
+  anchor_weight: 1.0
+  pairing: concat
+git_commit: 6bfca8718a43281a6bac93245af0cd1287daae77
+manifest_fingerprint: 8cb851ba181465ed
+train_clips: 1435
+val_clips: 70
+train_labels:
+- button-press-topdown-v3
+- button-press-v3
+- door-open-v3
+- drawer-close-v3
+- drawer-open-v3
+- push-v3
+- reach-v3
+train_cameras:
+- corner
+- corner3
+- hand
+- random
+selection_clips:
+- button-press-s0-e017-corner
+- button-press-s0-e017-corner3
+- button-press-s0-e017-h0
+- button-press-s0-e017-v0
+- button-press-s0-e017-v1
+- button-press-s0-e018-corner
+- button-press-s0-e018-corner3
+- button-press-s0-e018-h0
+- button-press-s0-e018-v0
+- button-press-s0-e018-v1
+- button-press-topdown-s0-e017-corner
+- button-press-topdown-s0-e017-corner3
+- button-press-topdown-s0-e017-h0
+- button-press-topdown-s0-e017-v0
+- button-press-topdown-s0-e017-v1
+- button-press-topdown-s0-e018-corner
+- button-press-topdown-s0-e018-corner3
+- button-press-topdown-s0-e018-h0
+- button-press-topdown-s0-e018-v0
+- button-press-topdown-s0-e018-v1
+- door-open-s0-e017-corner
+- door-open-s0-e017-corner3
+- door-open-s0-e017-h0
+- door-open-s0-e017-v0
+- door-open-s0-e017-v1
+- door-open-s0-e018-corner
+- door-open-s0-e018-corner3
+- door-open-s0-e018-h0
+- door-open-s0-e018-v0
+- door-open-s0-e018-v1
+- drawer-close-s0-e017-corner
+- drawer-close-s0-e017-corner3
+- drawer-close-s0-e017-h0
+- drawer-close-s0-e017-v0
+- drawer-close-s0-e017-v1
+- drawer-close-s0-e018-corner
+- drawer-close-s0-e018-corner3
+- drawer-close-s0-e018-h0
+- drawer-close-s0-e018-v0
+- drawer-close-s0-e018-v1
+- drawer-open-s0-e017-corner
+- drawer-open-s0-e017-corner3
+- drawer-open-s0-e017-h0
+- drawer-open-s0-e017-v0
+- drawer-open-s0-e017-v1
+- drawer-open-s0-e018-corner
+- drawer-open-s0-e018-corner3
+- drawer-open-s0-e018-h0
+- drawer-open-s0-e018-v0
+- drawer-open-s0-e018-v1
+- push-s0-e017-corner
+- push-s0-e017-corner3
+- push-s0-e017-h0
+- push-s0-e017-v0
+- push-s0-e017-v1
+- push-s0-e018-corner
+- push-s0-e018-corner3
+- push-s0-e018-h0
+- push-s0-e018-v0
+- push-s0-e018-v1
+- reach-s0-e017-corner
+- reach-s0-e017-corner3
+- reach-s0-e017-h0
+- reach-s0-e017-v0
+- reach-s0-e017-v1
+- reach-s0-e018-corner
+- reach-s0-e018-corner3
+- reach-s0-e018-h0
+- reach-s0-e018-v0
+- reach-s0-e018-v1
+world_size: 1
