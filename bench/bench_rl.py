@@ -428,18 +428,16 @@ def main(argv: list[str] | None = None) -> None:
         if not reference.is_dir():
             ap.error(f"--reference-results {a.reference_results}: no folder {reference}")
         ref_rewards = a.reference_rewards.split(",") if a.reference_rewards else None
-    summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
-    if a.suite == "summary" and a.results:
-        remembered = remember_reference(summary_roots[0], a.reference_results, ref_rewards, a.no_reference)
+    if a.suite != "summary" or a.results:  # one folder, whose reference.json is kept (summary's default is two)
+        remembered = remember_reference(root, a.reference_results, ref_rewards, a.no_reference)
         if remembered is not None and reference is None:
             reference, ref_rewards = DOCS / remembered["results"], remembered["rewards"]
+    elif a.no_reference:
+        ap.error("--no-reference needs --results (the folder whose remembered reference to forget)")
     jobs = [(s, t, n) for s in seeds for t in tasks for n in names]
     if a.order == "task-major":
         jobs.sort(key=lambda j: (j[1], j[2], j[0]))
     if a.suite != "summary":
-        remembered = remember_reference(root, a.reference_results, ref_rewards, a.no_reference)
-        if remembered is not None and reference is None:
-            reference, ref_rewards = DOCS / remembered["results"], remembered["rewards"]
         for seed, task, name in jobs:
             evidence = root / task / name / f"seed{seed}"
             shared = (a.suite == "agent" and name == "vidreward") or (a.suite == "rewards" and name == "oracle")
@@ -492,6 +490,7 @@ def main(argv: list[str] | None = None) -> None:
                     ],
                     f"bench-rl: {root.name} summary",
                 )
+    summary_roots = [DOCS / a.results] if a.results else [DOCS / "rl-agent", DOCS / "rl"]
     for r in summary_roots if a.suite == "summary" else [root]:
         rows = summarise(r, bench_tasks=all_tasks, reference=reference, reference_rewards=ref_rewards)
         print((r / "summary.md").read_text() if rows else f"no finished runs under {r}")

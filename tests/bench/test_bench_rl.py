@@ -534,3 +534,9 @@ def test_a_folder_remembers_its_reference_for_later_summaries(tmp_path, bench_rl
     with pytest.raises(SystemExit):
         bench_rl.main([*args, "--no-reference", "--reference-results", "main"])
     assert "--reference-results and --no-reference: give one" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # summary's default two folders: nothing named to forget it in
+        bench_rl.main(["summary", "--no-reference"])
+    assert "--no-reference needs --results" in capsys.readouterr().err
+    (tmp_path / "study" / "reference.json").write_text('{"results": "gone", "rewards": null}')
+    with pytest.raises(SystemExit, match="reference folder .*gone is gone"):
+        bench_rl.main(args)
